@@ -1,0 +1,134 @@
+"""Command line: ``zmpgait walk | bench | model``.
+
+Each command parses its options, calls the library function that does the
+work, and turns a user mistake into a one-line error (exit code 2).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from zmpgait.gait.kinematic import InfeasibleGait
+from zmpgait.gait.params import ParameterError
+
+app = typer.Typer(
+    add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
+    help="Evolve and measure ZMP-planned trot gaits of a simulated AIBO ERS-7.",
+)
+
+
+@contextlib.contextmanager
+def user_errors() -> Iterator[None]:
+    """Print a known user error as one line and exit 2, without traceback."""
+    from zmpgait.render.video import VideoError
+
+    try:
+        yield
+    except (ParameterError, InfeasibleGait, VideoError, ValueError) as exc:
+        typer.echo(f"zmpgait: error: {exc}", err=True)
+        raise typer.Exit(2) from None
+
+
+@app.command()
+def walk(
+    preset: Annotated[str | None, typer.Option(help="gait preset name (default: trot)")] = None,
+    gait: Annotated[Path | None, typer.Option(help="gait TOML file", dir_okay=False)] = None,
+    planner: Annotated[str, typer.Option(help="gait planner: kinematic")] = "kinematic",
+    speed: Annotated[float | None, typer.Option(
+        help="speed command [mm/s]; sets the step length")] = None,
+    duration: Annotated[float, typer.Option(help="walking time after the ramp [s]")] = 10.0,
+    seed: Annotated[int, typer.Option(help="seed of the overhead-camera noise")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    video: Annotated[Path | None, typer.Option(help="render the trial to FILE.mp4")] = None,
+    out: Annotated[Path | None, typer.Option(
+        help="write metrics.json, gait.toml, trace.npz, walk.png here")] = None,
+) -> None:
+    """Walk a gait on the default carpet and print its metrics."""
+    from zmpgait.sim.trial import TrialConfig
+    from zmpgait.walk import resolve_gait, run_walk, write_video, write_walk
+
+    with user_errors():
+        if video is not None and video.suffix.lower() != ".mp4":
+            raise ParameterError(f"--video must name an .mp4 file, got {str(video)!r}")
+        g = resolve_gait(preset, gait, speed)
+        result = run_walk(g, planner, TrialConfig(duration=duration, seed=seed))
+        if out is not None:
+            write_walk(result, out)
+        if video is not None:
+            write_video(result, video)
+    summary = result.summary()
+    if json_out:
+        typer.echo(json.dumps(summary))
+        return
+    typer.echo(format_metrics(summary))
+    if out is not None:
+        typer.echo(f"wrote {out}/metrics.json, gait.toml, trace.npz, walk.png")
+    if video is not None:
+        typer.echo(f"wrote {video}")
+
+
+def format_metrics(s: dict) -> str:
+    """Readable table of a walk summary."""
+    rows = [
+        ("gait", f"{s['gait']} ({s['planner']})"),
+        ("planned speed", f"{s['planned_speed_mm_s']:.1f} mm/s"),
+        ("speed v", f"{s['speed_mm_s']:.1f} mm/s"),
+        ("direction deviation δ", f"{s['direction_deviation_deg']:.2f} deg"),
+        ("accelerometer change σ", f"{s['accel_change']:.1f} m/s³"),
+        ("camera frame loss μ", f"{s['frame_loss']:.1f} %"),
+        ("fell", "yes, at {:.2f} s".format(s["fall_time_s"]) if s["fell"] else "no"),
+    ]
+    lines = [f"{k:26s} {v}" for k, v in rows]
+    lines.append("fitness terms:")
+    for name, t in s["fitness_terms"].items():
+        lines.append(f"  {name:24s} {t['value']:10.2f} {t['unit']:6s} x {t['weight']:<6g}"
+                     f" -> {t['contribution']:+9.2f}")
+    total = f"{s['fitness']:.2f}" if s["valid"] else f"invalid ({s['reason']})"
+    lines.append(f"{'fitness':26s} {total}")
+    return "\n".join(lines)
+
+
+@app.command()
+def bench(
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    repeats: Annotated[int, typer.Option(min=1, help="rounds; medians are reported")] = 9,
+    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    threads: Annotated[int | None, typer.Option(help="batch threads (default: all cores)")] = None,
+) -> None:
+    """Time a bare mj_step loop, one trial, and a batch of trials, side by side."""
+    from zmpgait.bench import format_bench, run_bench
+
+    with user_errors():
+        r = run_bench(duration=duration, repeats=repeats, threads=threads)
+    typer.echo(json.dumps(r.as_dict()) if json_out else format_bench(r))
+
+
+@app.command()
+def model(
+    out: Annotated[Path, typer.Option(help="folder for robot.xml and scene.xml")] = Path("model"),
+) -> None:
+    """Write the generated MJCF: robot.xml (robot alone) and scene.xml (with the carpet)."""
+    from zmpgait.robot.ers7 import ers7
+    from zmpgait.robot.mjcf import robot_mjcf, to_xml
+    from zmpgait.world import scene_xml
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "robot.xml").write_text(to_xml(robot_mjcf(ers7())))
+    (out / "scene.xml").write_text(scene_xml())
+    typer.echo(f"wrote {out / 'robot.xml'} and {out / 'scene.xml'}")
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app(prog_name="zmpgait")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""Gait files (TOML): read with strict validation, write loadable files.
+
+Layout::
+
+    name = "my-gait"            # optional
+    [posture]  front_height = 85.0 ...
+    [timing]   period = 0.4 ...
+    [locus]    step_length = 120.0 ...
+
+A missing key takes the default preset's value; an unknown key, a wrong type
+or an out-of-bounds value is refused with :class:`ParameterError`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from zmpgait.gait.params import GaitParams, Locus, ParameterError, Posture, Timing
+
+_GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus}
+
+
+def gait_from_dict(data: dict[str, Any], base: GaitParams | None = None) -> GaitParams:
+    """Build a gait from a nested dict, filling gaps from ``base``."""
+    base = base or GaitParams()
+    unknown = sorted(set(data) - {"name", *_GROUP_TYPES})
+    if unknown:
+        raise ParameterError(
+            f"unknown key {unknown[0]!r}; allowed top-level keys: name, "
+            + ", ".join(_GROUP_TYPES)
+        )
+    groups = {}
+    for section, cls in _GROUP_TYPES.items():
+        values = data.get(section, {})
+        if not isinstance(values, dict):
+            raise ParameterError(f"{section} must be a table, got {values!r}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        for key in values:
+            if key not in names:
+                raise ParameterError(
+                    f"unknown key {section}.{key!r}; allowed: {', '.join(names)}"
+                )
+        groups[section] = dataclasses.replace(getattr(base, section), **values)
+    name = data.get("name", base.name)
+    if not isinstance(name, str):
+        raise ParameterError(f"name = {name!r} must be a string")
+    return GaitParams(name=name, **groups)
+
+
+def load_gait(path: str | Path, base: GaitParams | None = None) -> GaitParams:
+    """Read a gait TOML file (see module doc)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"gait file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"gait file {path} is not valid TOML: {exc}") from None
+    try:
+        return gait_from_dict(data, base)
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
+
+
+def dump_gait(gait: GaitParams) -> str:
+    """TOML text of a gait, loadable by :func:`load_gait`."""
+    d = gait.to_dict()
+    lines = [f'name = "{d["name"]}"']
+    for section in GaitParams.GROUPS:
+        lines += ["", f"[{section}]"]
+        lines += [f"{k} = {v!r}" for k, v in d[section].items()]
+    return "\n".join(lines) + "\n"

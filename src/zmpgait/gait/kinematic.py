@@ -1,0 +1,115 @@
+"""The kinematic trot: stance paws straight back, swing paws on the locus.
+
+This is the baseline gait (PAPER.md section 5 item 4). Paw targets are built
+in the *horizontal frame* (origin at the body origin, x the body's heading in
+the ground plane, z up), where the ground is the plane ``z = -h0``, and turned
+into the body frame through the posture's pitch, then into joint angles by IK.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zmpgait.gait.locus import leg_phase, stance_swing
+from zmpgait.gait.params import GaitParams
+from zmpgait.robot.ers7 import LEGS, RobotDescription, leg_side
+from zmpgait.robot.kinematics import UnreachableError, hip_position, rot_y, solve_body_ik
+
+
+class InfeasibleGait(ValueError):
+    """A gait whose paw targets the legs cannot reach."""
+
+
+@dataclass(frozen=True)
+class BodyPose:
+    """Nominal body pose of a posture.
+
+    Attributes:
+        height: body-origin height above ground [m].
+        pitch: head-down pitch [rad] (rotation about +y).
+    """
+
+    height: float
+    pitch: float
+
+
+def body_pose(gait: GaitParams, robot: RobotDescription) -> BodyPose:
+    """Body height and pitch implied by the front and rear heights."""
+    p = gait.posture
+    span = robot.fore.hip[0] - robot.hind.hip[0]  # J1 fore-hind distance [m]
+    s = (p.rear_height - p.front_height) * 1e-3 / span
+    return BodyPose(height=0.5 * (p.front_height + p.rear_height) * 1e-3, pitch=math.asin(s))
+
+
+def neutral_feet(gait: GaitParams, robot: RobotDescription) -> NDArray[np.float64]:
+    """Neutral paw-ball centres in the horizontal frame, ``(4, 3)`` [m]."""
+    pose = body_pose(gait, robot)
+    p = gait.posture
+    out = np.empty((4, 3))
+    for i, leg in enumerate(LEGS):
+        hip_h = rot_y(np.array(pose.pitch), hip_position(robot, leg))
+        fore = leg[1] == "f"
+        dx = (p.fore_x if fore else p.hind_x) * 1e-3
+        dy = (p.fore_y if fore else p.hind_y) * 1e-3
+        out[i] = (hip_h[0] + dx,
+                  leg_side(leg) * (robot.leg(leg).hip[1] + dy),
+                  -pose.height + robot.contact.paw_radius)
+    return out
+
+
+def horizontal_to_body(points: ArrayLike, pose: BodyPose) -> NDArray[np.float64]:
+    """Points from the horizontal frame into the body frame."""
+    return rot_y(np.array(-pose.pitch), np.asarray(points, float))
+
+
+class KinematicTrot:
+    """Kinematic trot planner.
+
+    Args:
+        gait: gait parameters.
+        robot: robot description.
+    """
+
+    name = "kinematic"
+
+    def __init__(self, gait: GaitParams, robot: RobotDescription) -> None:
+        self.gait = gait
+        self.robot = robot
+        self.pose = body_pose(gait, robot)
+        self.neutral = neutral_feet(gait, robot)
+
+    def feet_horizontal(self, t: ArrayLike, amplitude: ArrayLike) -> NDArray[np.float64]:
+        """Paw-ball centres in the horizontal frame, ``(N, 4, 3)`` [m].
+
+        Args:
+            t: times [s], shape ``(N,)``.
+            amplitude: gait amplitude in [0, 1] per time (0 = standing).
+        """
+        t = np.asarray(t, float)
+        amp = np.broadcast_to(np.asarray(amplitude, float), t.shape)
+        phase = leg_phase(t, self.gait.timing)
+        dx, dz, _ = stance_swing(phase, self.gait.timing, self.gait.locus, amp)
+        feet = np.broadcast_to(self.neutral, (t.size, 4, 3)).copy()
+        feet[..., 0] += dx
+        feet[..., 2] += dz
+        return feet
+
+    def joint_targets(self, t: ArrayLike, amplitude: ArrayLike) -> NDArray[np.float64]:
+        """Twelve joint targets per time, ``(N, 12)`` [rad], actuator order.
+
+        Raises:
+            InfeasibleGait: if any paw target is unreachable.
+        """
+        feet = horizontal_to_body(self.feet_horizontal(t, amplitude), self.pose)
+        try:
+            return solve_body_ik(self.robot, feet)
+        except UnreachableError as exc:
+            raise InfeasibleGait(f"gait {self.gait.name!r}: {exc}") from None
+
+    def standing_targets(self) -> NDArray[np.float64]:
+        """Joint targets of the standing pose (all paws at neutral), ``(12,)``."""
+        return self.joint_targets(np.zeros(1), np.zeros(1))[0]

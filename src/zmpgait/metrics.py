@@ -1,0 +1,231 @@
+"""Trial metrics and the paper's fitness ``v - δ - σ - μ`` (PAPER.md section 3).
+
+All measures are taken over the *steady part* of a trial: from
+``walk_start + skip`` to the end.
+
+- v, mean forward speed [mm/s]: overhead-camera displacement along the
+  planned direction over the steady time. The planned direction is the
+  robot's true heading when the trial starts (it is placed facing it).
+- δ, mean direction deviation [deg]: mean absolute angle between the planned
+  direction and the travel direction over one gait cycle (camera positions one
+  period apart), over every camera sample of the steady part.
+- σ, mean rate of change of the accelerometer [m/s³]: mean of
+  ``|a_k - a_(k-1)| / frame`` over consecutive 8 ms readings.
+- μ, camera frame loss [%]: the share of 30 Hz camera frames during which the
+  head camera's mean angular speed exceeds the blur threshold (PAPER.md
+  section 5 item 2). The default threshold, 0.72 rad/s, moves the image by
+  5 px of the 208-px-wide layer (56.9° field of view) within one frame.
+
+A trial that falls or whose simulation diverges is invalid with its reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from zmpgait.sim.trace import Trace
+
+
+@dataclass(frozen=True)
+class FitnessWeights:
+    """Weights of the fitness terms: F = v·w_v - δ·w_δ - σ·w_σ - μ·w_μ.
+
+    Units: w_v [1], w_δ [mm/s per deg], w_σ [mm/s per m/s³], w_μ [mm/s per %].
+    """
+
+    speed: float = 1.0
+    direction: float = 1.0
+    accel_change: float = 0.1
+    frame_loss: float = 1.0
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """How a trace is measured.
+
+    Attributes:
+        skip: time after the ramp excluded from the steady part [s].
+        blur_threshold: head angular speed above which a camera frame is lost [rad/s].
+        fall_height: body-origin height below which the robot has fallen [m].
+        fall_tilt_deg: body tilt from upright beyond which it has fallen [deg].
+        weights: fitness weights.
+    """
+
+    skip: float = 0.5
+    blur_threshold: float = 0.72
+    fall_height: float = 0.06
+    fall_tilt_deg: float = 60.0
+    weights: FitnessWeights = field(default_factory=FitnessWeights)
+
+
+@dataclass(frozen=True)
+class Term:
+    """One named fitness term: its measured value, unit, weight and sign."""
+
+    value: float
+    unit: str
+    weight: float
+    sign: float
+
+    @property
+    def contribution(self) -> float:
+        return self.sign * self.weight * self.value
+
+
+@dataclass(frozen=True)
+class Fitness:
+    """Fitness record: named terms whose weighted sum is ``total``.
+
+    ``valid`` is False for a fallen, diverged or infeasible trial; ``reason``
+    then says why and ``total`` is ``-inf``.
+    """
+
+    terms: dict[str, Term]
+    valid: bool
+    reason: str = ""
+
+    @property
+    def total(self) -> float:
+        if not self.valid:
+            return -math.inf
+        return float(sum(t.contribution for t in self.terms.values()))
+
+    @classmethod
+    def invalid(cls, reason: str) -> Fitness:
+        return cls(terms={}, valid=False, reason=reason)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Measures of one trial."""
+
+    speed_mm_s: float
+    direction_deviation_deg: float
+    accel_change: float
+    frame_loss: float
+    fell: bool
+    fall_time: float | None
+    diverged: bool
+    steady_time: float
+    fitness: Fitness
+
+    def as_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {
+            "speed_mm_s": self.speed_mm_s,
+            "direction_deviation_deg": self.direction_deviation_deg,
+            "accel_change": self.accel_change,
+            "frame_loss": self.frame_loss,
+            "fell": self.fell,
+            "fall_time_s": self.fall_time,
+            "diverged": self.diverged,
+            "steady_time_s": self.steady_time,
+            "valid": self.fitness.valid,
+            "reason": self.fitness.reason,
+            "fitness": self.fitness.total if self.fitness.valid else None,
+            "fitness_terms": {
+                k: {"value": t.value, "unit": t.unit, "weight": t.weight,
+                    "contribution": t.contribution}
+                for k, t in self.fitness.terms.items()
+            },
+        }
+        return out
+
+
+def fall_time(trace: Trace, cfg: MetricsConfig) -> float | None:
+    """First time [s] the body is too low or too tilted, or None."""
+    tilted = trace.up_z < math.cos(math.radians(cfg.fall_tilt_deg))
+    low = trace.trunk_pos[:, 2] < cfg.fall_height
+    hit = np.flatnonzero(tilted | low)
+    return float(trace.t[hit[0]]) if hit.size else None
+
+
+def forward_speed(trace: Trace, start: float) -> float:
+    """Mean speed along the planned direction from ``start`` on [mm/s]."""
+    cam_t, pose = trace.cam_t, trace.cam_pose
+    i0 = int(np.searchsorted(cam_t, start))
+    heading = trace.yaw[0]
+    u = np.array([math.cos(heading), math.sin(heading)])
+    disp = pose[-1, :2] - pose[i0, :2]
+    return float(disp @ u / (cam_t[-1] - cam_t[i0]) * 1e3)
+
+
+def direction_deviation(trace: Trace, start: float, period: float) -> float:
+    """Mean |travel direction - planned direction| over cycle windows [deg]."""
+    cam_t, pose = trace.cam_t, trace.cam_pose
+    i0 = int(np.searchsorted(cam_t, start))
+    rate = 1.0 / (cam_t[1] - cam_t[0])
+    lag = max(1, round(period * rate))
+    p = pose[i0:, :2]
+    if len(p) <= lag:
+        return float("nan")
+    d = p[lag:] - p[:-lag]
+    ang = np.arctan2(d[:, 1], d[:, 0]) - trace.yaw[0]
+    ang = (ang + np.pi) % (2 * np.pi) - np.pi
+    return float(np.degrees(np.mean(np.abs(ang))))
+
+
+def accel_change(trace: Trace, start: float) -> float:
+    """Mean |a_k - a_(k-1)| / frame over the steady part [m/s³]."""
+    a = trace.accel[trace.t >= start]
+    return float(np.mean(np.linalg.norm(np.diff(a, axis=0), axis=1)) / trace.frame)
+
+
+def frame_loss(trace: Trace, start: float, threshold: float) -> float:
+    """Share of camera frames blurred by head rotation [%]."""
+    speed = np.linalg.norm(trace.head_gyro, axis=1)
+    cam_t = trace.cam_t[trace.cam_t >= start]
+    edges = np.searchsorted(trace.t, cam_t)
+    if len(edges) < 2:
+        return float("nan")
+    csum = np.concatenate([[0.0], np.cumsum(speed)])
+    counts = np.diff(edges)
+    mean = np.diff(csum[edges]) / np.maximum(counts, 1)
+    return float(100.0 * np.mean(mean[counts > 0] > threshold))
+
+
+def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None) -> Metrics:
+    """All metrics and the fitness of one trace.
+
+    Args:
+        trace: the trial recording.
+        period: the gait's cycle period [s] (direction-deviation window).
+        cfg: measurement settings.
+    """
+    cfg = cfg or MetricsConfig()
+    start = trace.walk_start + cfg.skip
+    ft = fall_time(trace, cfg)
+    diverged = trace.diverged_at is not None
+    v = forward_speed(trace, start)
+    dev = direction_deviation(trace, start, period)
+    sig = accel_change(trace, start)
+    mu = frame_loss(trace, start, cfg.blur_threshold)
+    w = cfg.weights
+    terms = {
+        "speed": Term(v, "mm/s", w.speed, +1.0),
+        "direction_deviation": Term(dev, "deg", w.direction, -1.0),
+        "accel_change": Term(sig, "m/s^3", w.accel_change, -1.0),
+        "frame_loss": Term(mu, "%", w.frame_loss, -1.0),
+    }
+    if diverged:
+        fit = Fitness(terms, valid=False,
+                      reason=f"simulation unstable at t = {trace.diverged_at:.3f} s")
+    elif ft is not None:
+        fit = Fitness(terms, valid=False, reason=f"fell at t = {ft:.3f} s")
+    elif not all(math.isfinite(t.value) for t in terms.values()):
+        fit = Fitness(terms, valid=False, reason="steady part too short to measure")
+    else:
+        fit = Fitness(terms, valid=True)
+    return Metrics(
+        speed_mm_s=v,
+        direction_deviation_deg=dev,
+        accel_change=sig,
+        frame_loss=mu,
+        fell=ft is not None,
+        fall_time=ft,
+        diverged=diverged,
+        steady_time=float(trace.t[-1] - start),
+        fitness=fit,
+    )

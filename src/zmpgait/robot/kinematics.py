@@ -1,0 +1,224 @@
+"""Forward and inverse kinematics of the ERS-7 leg, vectorised.
+
+A leg is J1 (rotator, lateral axis), J2 (abductor, fore-aft axis, intersecting
+J1), J3 (knee, lateral axis in the thigh frame). In the left-leg form used here
+(right legs are mirrored in y), with ``R_y(a)`` the right-handed rotation about
++y and ``R_x(a)`` about +x::
+
+    paw = hip + R_y(-s1 q1) R_x(q2) (k + R_y(-s3 q3) d)
+
+where ``k`` is the knee point and ``d = paw0 - k`` the lower leg at zero pose
+(:class:`~zmpgait.robot.ers7.LegGeometry`), ``s1``/``s3`` the J1/J3 signs
+(+1 fore, -1 hind). The knee offset (9 mm) and the 4.7 mm outward offset are
+exact parts of ``k``.
+
+IK is closed-form: the knee from the hip-paw distance (normal bend), the
+abductor from the lateral coordinate (leg below the hip), the rotator from the
+remaining sagittal angle. A target that no joint angle reaches, or only outside
+the software limits, is reported in ``reachable`` and never silently clipped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zmpgait.robot.ers7 import LEGS, LegGeometry, RobotDescription, leg_side
+
+_LIMIT_TOL = 1e-9  # [rad] floating-point slack on the joint limits
+
+
+class UnreachableError(ValueError):
+    """A foot target outside the leg's workspace or joint limits."""
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Joint angles and reachability of a batch of foot targets.
+
+    Attributes:
+        q: joint angles (J1, J2, J3) [rad], shape ``(..., 3)``; NaN where no
+            solution exists.
+        reachable: True where a solution exists inside the joint limits.
+        in_workspace: True where a solution exists ignoring joint limits.
+    """
+
+    q: NDArray[np.float64]
+    reachable: NDArray[np.bool_]
+    in_workspace: NDArray[np.bool_]
+
+
+def rot_y(a: NDArray, v: NDArray) -> NDArray:
+    c, s = np.cos(a), np.sin(a)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
+
+
+def rot_x(a: NDArray, v: NDArray) -> NDArray:
+    c, s = np.cos(a), np.sin(a)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([x, c * y - s * z, s * y + c * z], axis=-1)
+
+
+def _wrap(a: NDArray) -> NDArray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _mirror(v: NDArray, side: float) -> NDArray:
+    return v * np.array([1.0, side, 1.0])
+
+
+def hip_position(robot: RobotDescription, leg: str) -> NDArray[np.float64]:
+    """J1/J2 intersection of ``leg`` in the body frame [m]."""
+    return _mirror(np.asarray(robot.leg(leg).hip, float), leg_side(leg))
+
+
+def leg_fk(geom: LegGeometry, q: ArrayLike) -> NDArray[np.float64]:
+    """Paw-ball centre relative to the hip, left-leg form [m].
+
+    Args:
+        geom: leg geometry.
+        q: joint angles (J1, J2, J3) [rad], shape ``(..., 3)``.
+
+    Returns:
+        Positions, shape ``(..., 3)``.
+    """
+    q = np.asarray(q, float)
+    k = np.asarray(geom.knee, float)
+    d = np.asarray(geom.paw, float) - k
+    d = np.broadcast_to(d, q.shape)
+    lower = rot_y(-geom.j3_sign * q[..., 2], d)
+    return rot_y(-geom.j1_sign * q[..., 0], rot_x(q[..., 1], k + lower))
+
+
+def knee_fk(geom: LegGeometry, q: ArrayLike) -> NDArray[np.float64]:
+    """Knee (J3) position relative to the hip, left-leg form [m]."""
+    q = np.asarray(q, float)
+    k = np.broadcast_to(np.asarray(geom.knee, float), q.shape)
+    return rot_y(-geom.j1_sign * q[..., 0], rot_x(q[..., 1], k))
+
+
+def _leg_arrays(geoms: list[LegGeometry]) -> tuple[NDArray, ...]:
+    """Knee, lower leg, J1/J3 signs and limits of legs, stacked on axis 0."""
+    k = np.array([g.knee for g in geoms], float)
+    d = np.array([g.paw for g in geoms], float) - k
+    s1 = np.array([g.j1_sign for g in geoms])
+    s3 = np.array([g.j3_sign for g in geoms])
+    lim = np.array([g.limits.as_tuple() for g in geoms], float)
+    return k, d, s1, s3, lim[..., 0] - _LIMIT_TOL, lim[..., 1] + _LIMIT_TOL
+
+
+def _ik(t: NDArray, k: NDArray, d: NDArray, s1: NDArray, s3: NDArray, lo: NDArray,
+        hi: NDArray) -> IKResult:
+    """Closed-form IK, broadcasting the leg arrays against ``t`` (``(..., 3)``)."""
+    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+
+    # Knee: |t|^2 = |k|^2 + |d|^2 + 2 k . R_y(phi3) d = ... + A cos + B sin.
+    a_k = kx * dx + kz * dz
+    b_k = kx * dz - kz * dx
+    kk = np.einsum("...i,...i->...", k, k)
+    dd = np.einsum("...i,...i->...", d, d)
+    c_k = 0.5 * (np.einsum("...i,...i->...", t, t) - kk - dd) - ky * dy
+    ratio_k = c_k / np.hypot(a_k, b_k)
+    ok = np.abs(ratio_k) <= 1.0
+    bend = np.arccos(np.clip(ratio_k, -1.0, 1.0))
+    phi3 = np.arctan2(b_k, a_k) - s3 * bend  # normal-bend branch
+    q3 = _wrap(-s3 * phi3)
+
+    # Abductor: (R_x(q2) v)_y = vy cos q2 - vz sin q2 = t_y, leg below the hip.
+    v = k + rot_y(phi3, np.broadcast_to(d, t.shape))
+    vy, vz = v[..., 1], v[..., 2]
+    ratio_a = t[..., 1] / np.hypot(vy, vz)
+    ok &= np.abs(ratio_a) <= 1.0
+    # vy cos - vz sin = r cos(q2 + psi), psi = atan2(vz, vy); of the two
+    # branches pick the one whose rotated shank points down (smaller w_z).
+    psi = np.arctan2(vz, vy)
+    spread = np.arccos(np.clip(ratio_a, -1.0, 1.0))
+    q2a, q2b = spread - psi, -spread - psi
+    wza = vy * np.sin(q2a) + vz * np.cos(q2a)
+    wzb = vy * np.sin(q2b) + vz * np.cos(q2b)
+    q2 = _wrap(np.where(wza <= wzb, q2a, q2b))
+
+    # Rotator: R_y(phi1) turns (w_x, w_z) onto (t_x, t_z).
+    w = rot_x(q2, v)
+    phi1 = np.arctan2(w[..., 2], w[..., 0]) - np.arctan2(t[..., 2], t[..., 0])
+    q1 = _wrap(-s1 * phi1)
+
+    q = np.stack([q1, q2, q3], axis=-1)
+    within = np.all((q >= lo) & (q <= hi), axis=-1)
+    q = np.where(ok[..., None], q, np.nan)
+    return IKResult(q=q, reachable=ok & within, in_workspace=ok)
+
+
+def leg_ik(geom: LegGeometry, target: ArrayLike) -> IKResult:
+    """Closed-form IK of one leg, left-leg form.
+
+    Args:
+        geom: leg geometry.
+        target: paw-ball centre relative to the hip [m], shape ``(..., 3)``.
+
+    Returns:
+        :class:`IKResult`; ``q`` is NaN where ``in_workspace`` is False.
+    """
+    k, d, s1, s3, lo, hi = _leg_arrays([geom])
+    return _ik(np.asarray(target, float), k[0], d[0], s1[0], s3[0], lo[0], hi[0])
+
+
+def body_fk(robot: RobotDescription, q: ArrayLike) -> NDArray[np.float64]:
+    """Paw-ball centres of all four legs in the body frame [m].
+
+    Args:
+        q: joint angles in actuator order (``LEGS`` x ``JOINTS``) [rad],
+            shape ``(..., 12)``.
+
+    Returns:
+        Shape ``(..., 4, 3)``, legs in :data:`~zmpgait.robot.ers7.LEGS` order.
+    """
+    q = np.asarray(q, float).reshape(*np.shape(q)[:-1], 4, 3)
+    out = [
+        hip_position(robot, leg) + _mirror(leg_fk(robot.leg(leg), q[..., i, :]), leg_side(leg))
+        for i, leg in enumerate(LEGS)
+    ]
+    return np.stack(out, axis=-2)
+
+
+def body_ik(robot: RobotDescription, feet: ArrayLike) -> IKResult:
+    """IK of all four legs from paw-ball centres in the body frame.
+
+    Args:
+        feet: shape ``(..., 4, 3)`` [m], legs in ``LEGS`` order.
+
+    Returns:
+        :class:`IKResult` with ``q`` of shape ``(..., 12)`` and masks of shape
+        ``(..., 4)``.
+    """
+    feet = np.asarray(feet, float)
+    mirror = np.array([[1.0, leg_side(leg), 1.0] for leg in LEGS])
+    hips = np.stack([hip_position(robot, leg) for leg in LEGS])
+    res = _ik((feet - hips) * mirror, *_leg_arrays([robot.leg(leg) for leg in LEGS]))
+    return IKResult(q=res.q.reshape(*feet.shape[:-2], 12), reachable=res.reachable,
+                    in_workspace=res.in_workspace)
+
+
+def solve_body_ik(robot: RobotDescription, feet: ArrayLike) -> NDArray[np.float64]:
+    """Like :func:`body_ik` but raises :class:`UnreachableError` on any miss.
+
+    The message names the first unreachable leg, the sample index and the
+    target, and says whether it is outside the workspace or the joint limits.
+    """
+    res = body_ik(robot, feet)
+    if not np.all(res.reachable):
+        idx = np.argwhere(~res.reachable)[0]
+        *sample, leg_i = (int(i) for i in idx)
+        target = np.asarray(feet)[(*tuple(sample), leg_i)]
+        where = "outside the leg's workspace" if not res.in_workspace[tuple(idx)] else (
+            "reachable only outside the joint limits"
+        )
+        raise UnreachableError(
+            f"foot target of leg {LEGS[leg_i]} at sample {tuple(sample)} "
+            f"= {np.round(target * 1000, 1).tolist()} mm (body frame) is {where}"
+        )
+    return res.q

@@ -1,0 +1,91 @@
+"""What one walking trial records, and how the sensor data is laid out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from zmpgait.robot.ers7 import LEGS
+
+
+@dataclass(frozen=True)
+class SensorLayout:
+    """Column slices of each named sensor in ``mjData.sensordata``."""
+
+    slices: dict[str, slice]
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> SensorLayout:
+        out = {}
+        for i in range(model.nsensor):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i)
+            adr, dim = int(model.sensor_adr[i]), int(model.sensor_dim[i])
+            out[name] = slice(adr, adr + dim)
+        return cls(out)
+
+    def take(self, sensordata: NDArray, name: str) -> NDArray:
+        return sensordata[..., self.slices[name]]
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Recording of one trial. Times [s] from the start of the trial.
+
+    Per 8 ms motion frame (``n`` frames, sampled at the frame's end):
+
+    Attributes:
+        t: frame end times, ``(n,)``.
+        accel: body accelerometer [m/s²], ``(n, 3)``, body frame.
+        gyro: body gyro [rad/s], ``(n, 3)``.
+        head_gyro: head-camera angular velocity [rad/s], ``(n, 3)``.
+        trunk_pos: body origin, world frame [m], ``(n, 3)``.
+        trunk_quat: body orientation (w, x, y, z), ``(n, 4)``.
+        contact: paw/leg ground contact found, ``(n, 4)`` bool, legs in LEGS order.
+        contact_force: net contact force per leg, world frame [N], ``(n, 4, 3)``.
+        contact_pos: centre of pressure of each leg's contacts [m], ``(n, 4, 3)``.
+        qpos: generalised positions, ``(n, nq)`` (for replay and video).
+        ctrl: joint targets [rad], ``(n, 12)``.
+        walk_start: time the gait reaches full amplitude [s].
+        ramp_start: time the gait starts stepping [s].
+        cam_t: overhead-camera sample times (30 Hz), ``(m,)``.
+        cam_pose: overhead-camera (x [m], y [m], yaw [rad]), ``(m, 3)``, with noise.
+        diverged_at: time the simulation diverged [s], or None.
+        frame: motion frame [s].
+    """
+
+    t: NDArray
+    accel: NDArray
+    gyro: NDArray
+    head_gyro: NDArray
+    trunk_pos: NDArray
+    trunk_quat: NDArray
+    contact: NDArray
+    contact_force: NDArray
+    contact_pos: NDArray
+    qpos: NDArray
+    ctrl: NDArray
+    ramp_start: float
+    walk_start: float
+    cam_t: NDArray
+    cam_pose: NDArray
+    diverged_at: float | None
+    frame: float
+
+    @property
+    def legs(self) -> tuple[str, ...]:
+        return LEGS
+
+    @property
+    def up_z(self) -> NDArray:
+        """z component of the body's up axis (1 = upright), ``(n,)``."""
+        _w, x, y, _ = self.trunk_quat.T
+        return 1.0 - 2.0 * (x * x + y * y)
+
+    @property
+    def yaw(self) -> NDArray:
+        """Body heading about world z [rad], ``(n,)``."""
+        w, x, y, z = self.trunk_quat.T
+        return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))

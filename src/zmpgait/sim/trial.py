@@ -1,0 +1,265 @@
+"""Walking trials: a gait's joint trajectory run in C by ``mujoco.rollout``.
+
+A trial is *settle* (standing pose held), *ramp* (stride and lift grow
+linearly from 0 to full) and *walk* (full gait). The whole control sequence is
+computed up front, vectorised, and the simulation runs in MuJoCo's C rollout,
+threaded over trials when several are given; no Python step loop.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Protocol
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+from numpy.typing import NDArray
+
+from zmpgait.gait.kinematic import BodyPose, InfeasibleGait
+from zmpgait.robot.ers7 import RobotDescription, ers7
+from zmpgait.sim.trace import SensorLayout, Trace
+from zmpgait.world import World, build_model, carpet
+
+
+class Planner(Protocol):
+    """What a trial needs from a gait planner."""
+
+    pose: BodyPose
+
+    def joint_targets(self, t: NDArray, amplitude: NDArray) -> NDArray: ...
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Timing and sensing of a trial.
+
+    Attributes:
+        duration: walking time after the ramp [s].
+        settle: standing time before the gait starts [s].
+        ramp: time over which stride and lift grow to full [s].
+        camera_rate: overhead camera sampling rate [Hz].
+        camera_noise_mm: std of the camera's position noise [mm] (default 2 mm,
+            an overhead camera over a 6 m field at ~3 mm per pixel).
+        camera_noise_deg: std of the camera's heading noise [deg].
+        seed: seed of the camera noise.
+    """
+
+    duration: float = 10.0
+    settle: float = 0.3
+    ramp: float = 1.0
+    camera_rate: float = 30.0
+    camera_noise_mm: float = 2.0
+    camera_noise_deg: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("duration", 0.1, 600.0), ("settle", 0.0, 10.0),
+                             ("ramp", 0.0, 10.0), ("camera_rate", 1.0, 125.0),
+                             ("camera_noise_mm", 0.0, 100.0),
+                             ("camera_noise_deg", 0.0, 45.0)):
+            v = getattr(self, name)
+            if not lo <= v <= hi:
+                raise ValueError(f"trial.{name} = {v} is outside [{lo}, {hi}]")
+
+    @property
+    def total(self) -> float:
+        return self.settle + self.ramp + self.duration
+
+
+@dataclass(frozen=True)
+class TrialFailure:
+    """A trial that could not run (e.g. unreachable paw targets)."""
+
+    reason: str
+
+
+def amplitude_envelope(t: NDArray, cfg: TrialConfig) -> NDArray:
+    """Gait amplitude over trial time: 0, linear ramp, 1."""
+    if cfg.ramp == 0:
+        return (t >= cfg.settle).astype(float)
+    return np.clip((t - cfg.settle) / cfg.ramp, 0.0, 1.0)
+
+
+def _pitch_quat(pitch: float) -> NDArray:
+    return np.array([math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0])
+
+
+class Simulator:
+    """A compiled world with its robot, and a pool of rollout threads.
+
+    Args:
+        robot: robot description (default ERS-7).
+        world: world (default carpet).
+        nthread: rollout threads; 0 or 1 runs on the calling thread, None uses
+            all cores.
+        chunk: trials per rollout call (default 4 per thread); bounds memory.
+    """
+
+    def __init__(self, robot: RobotDescription | None = None, world: World | None = None,
+                 nthread: int | None = None, chunk: int | None = None) -> None:
+        self.robot = robot or ers7()
+        self.world = world or carpet()
+        self.model = build_model(self.robot, self.world)
+        self.layout = SensorLayout.of(self.model)
+        self.n_sub = round(self.robot.motion_frame / self.model.opt.timestep)
+        self.nthread = os.cpu_count() or 1 if nthread is None else max(int(nthread), 0)
+        self.chunk = chunk or 4 * max(self.nthread, 1)
+        n_data = max(self.nthread, 1)
+        self._datas = [mujoco.MjData(self.model) for _ in range(n_data)]
+        self._setup_data = mujoco.MjData(self.model)  # never used by a running rollout
+        self._pool = rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self.nstate = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        # Two buffer sets: one chunk is prepared and collected in Python while
+        # the other runs in C on a helper thread (the rollout releases the GIL).
+        self._buffers: list[tuple[NDArray, NDArray, NDArray] | None] = [None, None]
+        self._runner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rollout")
+
+    def _buffers_for(self, slot: int, nbatch: int,
+                     nstep: int) -> tuple[NDArray, NDArray, NDArray]:
+        """Control, state and sensor arrays of buffer set ``slot``, reused.
+
+        Fresh arrays would be page-faulted inside the threaded rollout, where
+        the threads then contend for the kernel's memory-map lock; reusing
+        them keeps the batch scaling with the cores (``zmpgait bench``).
+        """
+        b = self._buffers[slot]
+        if b is None or b[0].shape[0] < nbatch or b[0].shape[1] != nstep:
+            n = max(nbatch, self.chunk)
+            b = (np.empty((n, nstep, self.model.nu)), np.empty((n, nstep, self.nstate)),
+                 np.empty((n, nstep, self.model.nsensordata)))
+            self._buffers[slot] = b
+        return b[0][:nbatch], b[1][:nbatch], b[2][:nbatch]
+
+    def close(self) -> None:
+        self._runner.shutdown(wait=True)
+        self._pool.close()
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- set-up -------------------------------------------------------------
+    def frame_times(self, cfg: TrialConfig) -> NDArray:
+        """Start times of the motion frames of a trial [s]."""
+        n = round(cfg.total / self.robot.motion_frame)
+        return np.arange(n) * self.robot.motion_frame
+
+    def controls(self, planner: Planner, cfg: TrialConfig) -> NDArray:
+        """Joint targets per motion frame, ``(n_frames, 12)`` [rad].
+
+        Raises:
+            InfeasibleGait: if a paw target is unreachable.
+        """
+        t = self.frame_times(cfg)
+        amp = amplitude_envelope(t, cfg)
+        # Gait clock starts with the ramp so that every trial starts in phase 0.
+        return planner.joint_targets(np.maximum(t - cfg.settle, 0.0), amp)
+
+    def initial_state(self, planner: Planner, q_stand: NDArray) -> NDArray:
+        """Full-physics state: standing pose, paws 1 mm above the ground."""
+        d = self._setup_data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[:3] = (0.0, 0.0, planner.pose.height + 0.001)
+        d.qpos[3:7] = _pitch_quat(planner.pose.pitch)
+        d.qpos[7:] = q_stand
+        d.ctrl[:] = q_stand
+        state = np.empty(self.nstate)
+        mujoco.mj_getState(self.model, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        return state
+
+    # -- running ------------------------------------------------------------
+    def run(self, planners: Sequence[Planner], cfg: TrialConfig) -> list[Trace | TrialFailure]:
+        """Run one trial per planner; results in the same order.
+
+        Trials go in chunks of ``self.chunk``; while one chunk rolls out, the
+        next one's controls are computed and the previous one's traces taken.
+        """
+        results: list[Trace | TrialFailure | None] = [None] * len(planners)
+        running: tuple[Future, list, NDArray, NDArray] | None = None
+        for n, start in enumerate(range(0, len(planners), self.chunk)):
+            batch = []
+            for i in range(start, min(start + self.chunk, len(planners))):
+                try:
+                    ctrl = self.controls(planners[i], cfg)
+                except InfeasibleGait as exc:
+                    results[i] = TrialFailure(f"infeasible: {exc}")
+                    continue
+                batch.append((i, ctrl, self.initial_state(planners[i], ctrl[0])))
+            if not batch:
+                continue
+            nstep = batch[0][1].shape[0] * self.n_sub
+            ctrl, state, sensordata = self._buffers_for(n % 2, len(batch), nstep)
+            for k, (_, c, _) in enumerate(batch):
+                ctrl[k].reshape(c.shape[0], self.n_sub, -1)[:] = c[:, None, :]
+            x0 = np.stack([x for _, _, x in batch])
+            if running is not None:
+                running[0].result()
+            future = self._runner.submit(self._pool.rollout, self.model, self._datas, x0, ctrl,
+                                         state=state, sensordata=sensordata)
+            if running is not None:
+                self._collect(running, cfg, results)
+            running = (future, batch, state, sensordata)
+        if running is not None:
+            running[0].result()
+            self._collect(running, cfg, results)
+        return results  # type: ignore[return-value]
+
+    def _collect(self, done: tuple[Future, list, NDArray, NDArray], cfg: TrialConfig,
+                 results: list) -> None:
+        _, batch, state, sensordata = done
+        for k, (i, frame_ctrl, _) in enumerate(batch):
+            results[i] = self._trace(state[k], sensordata[k], frame_ctrl, cfg)
+
+    def run_one(self, planner: Planner, cfg: TrialConfig) -> Trace | TrialFailure:
+        return self.run([planner], cfg)[0]
+
+    def _trace(self, state: NDArray, sens: NDArray, ctrl: NDArray, cfg: TrialConfig) -> Trace:
+        n_sub, dt = self.n_sub, self.model.opt.timestep
+        frame_end = np.arange(ctrl.shape[0]) * n_sub + n_sub - 1
+        time = state[:, 0]
+        bad = np.flatnonzero(np.diff(time) <= 0)
+        diverged_at = float(time[bad[0]]) if bad.size else None
+        take = self.layout.take
+        s = sens[frame_end]
+        contacts = np.stack([take(s, f"{leg}_contact") for leg in ("lf", "rf", "lh", "rh")],
+                            axis=1)
+        nq = self.model.nq
+
+        # Overhead camera: the physics step nearest each camera instant.
+        cam_t = np.arange(0.0, cfg.total, 1.0 / cfg.camera_rate)
+        cam_idx = np.clip(np.round(cam_t / dt).astype(int) - 1, 0, sens.shape[0] - 1)
+        pos = take(sens[cam_idx], "trunk_pos")
+        w, x, y, z = take(sens[cam_idx], "trunk_quat").T
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        cam = np.column_stack([pos[:, 0], pos[:, 1], yaw])
+        if cfg.camera_noise_mm > 0 or cfg.camera_noise_deg > 0:
+            rng = np.random.default_rng(cfg.seed)
+            noise_xy, noise_yaw = cfg.camera_noise_mm * 1e-3, math.radians(cfg.camera_noise_deg)
+            scale = np.array([noise_xy, noise_xy, noise_yaw])
+            cam = cam + rng.normal(size=cam.shape) * scale
+        return Trace(
+            t=(frame_end + 1) * dt,
+            accel=take(s, "body_accel"),
+            gyro=take(s, "body_gyro"),
+            head_gyro=take(s, "head_gyro"),
+            trunk_pos=take(s, "trunk_pos"),
+            trunk_quat=take(s, "trunk_quat"),
+            contact=contacts[..., 0] > 0,
+            contact_force=-contacts[..., 1:4],  # ground reaction on the leg
+            contact_pos=contacts[..., 4:7],
+            qpos=state[frame_end, 1:1 + nq],
+            ctrl=ctrl,
+            ramp_start=cfg.settle,
+            walk_start=cfg.settle + cfg.ramp,
+            cam_t=cam_t,
+            cam_pose=cam,
+            diverged_at=diverged_at,
+            frame=self.robot.motion_frame,
+        )

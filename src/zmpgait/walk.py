@@ -1,0 +1,101 @@
+"""One walking trial of a gait, end to end: plan, simulate, measure, write.
+
+:func:`run_walk` is what ``zmpgait walk`` calls and what tests call.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from zmpgait.gait.io import dump_gait, load_gait
+from zmpgait.gait.kinematic import InfeasibleGait, KinematicTrot
+from zmpgait.gait.params import GaitParams, ParameterError
+from zmpgait.gait.presets import preset
+from zmpgait.metrics import Metrics, MetricsConfig, measure
+from zmpgait.sim.trace import Trace
+from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
+from zmpgait.world import scene_xml
+
+PLANNERS = {"kinematic": KinematicTrot}
+"""Gait planners by name."""
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """A gait, its trace and its metrics."""
+
+    gait: GaitParams
+    planner: str
+    trace: Trace
+    metrics: Metrics
+
+    def summary(self) -> dict[str, object]:
+        return {"gait": self.gait.name, "planner": self.planner,
+                "planned_speed_mm_s": self.gait.planned_speed, **self.metrics.as_dict()}
+
+
+def resolve_gait(preset_name: str | None = None, gait_file: str | Path | None = None,
+                 speed: float | None = None) -> GaitParams:
+    """The gait from a preset or a file, with an optional speed command [mm/s]."""
+    if preset_name is not None and gait_file is not None:
+        raise ParameterError("give either a preset or a gait file, not both")
+    gait = load_gait(gait_file) if gait_file is not None else preset(preset_name or "trot")
+    return gait.with_speed(speed) if speed is not None else gait
+
+
+def run_walk(gait: GaitParams, planner: str = "kinematic", trial: TrialConfig | None = None,
+             metrics: MetricsConfig | None = None, sim: Simulator | None = None) -> WalkResult:
+    """Simulate and measure one trial of ``gait``.
+
+    Raises:
+        ParameterError: unknown planner.
+        InfeasibleGait: the gait's paw targets are unreachable.
+    """
+    if planner not in PLANNERS:
+        raise ParameterError(f"unknown planner {planner!r}; known: {', '.join(PLANNERS)}")
+    trial = trial or TrialConfig()
+    own = sim is None
+    sim = sim or Simulator(nthread=0)
+    try:
+        out = sim.run_one(PLANNERS[planner](gait, sim.robot), trial)
+    finally:
+        if own:
+            sim.close()
+    if isinstance(out, TrialFailure):
+        raise InfeasibleGait(out.reason)
+    return WalkResult(gait, planner, out, measure(out, gait.timing.period, metrics))
+
+
+def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
+    """Write metrics.json, gait.toml, trace.npz and walk.png into ``out_dir``."""
+    from zmpgait.plots import plot_walk
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    p = out / "metrics.json"
+    p.write_text(json.dumps(result.summary(), indent=2) + "\n")
+    files.append(p)
+    p = out / "gait.toml"
+    p.write_text(dump_gait(result.gait))
+    files.append(p)
+    p = out / "trace.npz"
+    tr = result.trace
+    np.savez_compressed(p, **{k: getattr(tr, k) for k in (
+        "t", "accel", "gyro", "head_gyro", "trunk_pos", "trunk_quat", "contact",
+        "contact_force", "contact_pos", "qpos", "ctrl", "cam_t", "cam_pose")})
+    files.append(p)
+    files.append(plot_walk(tr, result.metrics, out / "walk.png",
+                           title=f"{result.gait.name} ({result.planner}):"))
+    return files
+
+
+def write_video(result: WalkResult, path: str | Path) -> Path:
+    """Render the trial to an MP4 (see :mod:`zmpgait.render.video`)."""
+    from zmpgait.render.video import render_video
+
+    return render_video(scene_xml(), result.trace.t, result.trace.qpos, path)

@@ -1,0 +1,90 @@
+"""The world the robot walks in: a carpet floor, lights and cameras.
+
+Kept apart from the robot (:mod:`zmpgait.robot.mjcf`): :func:`scene_mjcf`
+adds a world to a robot document; :func:`build_model` compiles the pair.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import mujoco
+
+from zmpgait.robot.ers7 import RobotDescription, ers7
+from zmpgait.robot.mjcf import ROBOT_CONTYPE, WORLD_CONTYPE, _sub, robot_mjcf, to_xml
+
+
+@dataclass(frozen=True)
+class World:
+    """A flat carpet.
+
+    Attributes:
+        name: preset name.
+        friction: sliding friction coefficient of the carpet against the paws
+            (the floor has contact priority, so its friction is the contact's).
+            ERS7.md gives 0.6-1.0 as the calibration range, the paper calls the
+            carpet "low friction".
+        torsional_friction: [m], MuJoCo's second friction coefficient.
+        rolling_friction: [m], MuJoCo's third friction coefficient.
+        timestep: physics step [s]; divides the 8 ms motion frame.
+    """
+
+    name: str = "carpet"
+    friction: float = 0.8
+    torsional_friction: float = 0.005
+    rolling_friction: float = 0.0001
+    timestep: float = 0.002
+
+    def __post_init__(self) -> None:
+        if not 0.05 <= self.friction <= 3.0:
+            raise ValueError(f"world.friction = {self.friction} is outside [0.05, 3.0]")
+        if not 0.0005 <= self.timestep <= 0.008:
+            raise ValueError(f"world.timestep = {self.timestep} s is outside [0.0005, 0.008]")
+
+
+def carpet() -> World:
+    """The default world: the RoboCup SPL carpet, flat, friction 0.8 [cal]."""
+    return World()
+
+
+def scene_mjcf(robot: RobotDescription, world: World) -> ET.Element:
+    """Robot plus world as one ``<mujoco>`` element."""
+    root = robot_mjcf(robot, timestep=world.timestep)
+    visual = ET.Element("visual")
+    _sub(visual, "headlight", ambient="0.35 0.35 0.35", diffuse="0.5 0.5 0.5")
+    _sub(visual, "global", offwidth=1280, offheight=720)
+    root.insert(2, visual)
+    asset = ET.Element("asset")
+    _sub(asset, "texture", name="carpet", type="2d", builtin="checker", width=512,
+         height=512, rgb1="0.16 0.45 0.2", rgb2="0.14 0.40 0.18", mark="edge",
+         markrgb="0.9 0.9 0.9")
+    _sub(asset, "material", name="carpet", texture="carpet", texrepeat="8 8",
+         texuniform="true", reflectance="0")
+    _sub(asset, "texture", name="sky", type="skybox", builtin="gradient",
+         rgb1="0.75 0.82 0.9", rgb2="0.3 0.35 0.45", width=256, height=256)
+    root.insert(3, asset)
+    body = root.find("worldbody")
+    assert body is not None
+    _sub(body, "light", name="sun", pos="0 0 3", dir="0 0 -1", directional="true",
+         diffuse="0.6 0.6 0.6")
+    _sub(body, "geom", name="floor", type="plane", size="20 20 0.05", material="carpet",
+         friction=f"{world.friction:.12g} {world.torsional_friction:.12g} "
+         f"{world.rolling_friction:.12g}",
+         contype=WORLD_CONTYPE, conaffinity=ROBOT_CONTYPE, priority=1)
+    trunk = body.find("body")
+    assert trunk is not None
+    _sub(trunk, "camera", name="track", mode="trackcom", pos="0.25 -0.55 0.25",
+         xyaxes="0.91 0.41 0 -0.15 0.33 0.93")
+    return root
+
+
+def scene_xml(robot: RobotDescription | None = None, world: World | None = None) -> str:
+    """MJCF text of robot plus world (defaults: ERS-7 on the carpet)."""
+    return to_xml(scene_mjcf(robot or ers7(), world or carpet()))
+
+
+def build_model(robot: RobotDescription | None = None,
+                world: World | None = None) -> mujoco.MjModel:
+    """Compile robot plus world (defaults: ERS-7 on the carpet)."""
+    return mujoco.MjModel.from_xml_string(scene_xml(robot, world))

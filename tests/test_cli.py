@@ -1,0 +1,125 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from zmpgait.cli import app
+
+runner = CliRunner()
+ZMPGAIT = [sys.executable, "-m", "zmpgait.cli"]
+
+
+def test_walk_json_has_the_metrics():
+    res = runner.invoke(app, ["walk", "--json", "--duration", "3"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    for key in ("speed_mm_s", "direction_deviation_deg", "accel_change", "frame_loss", "fell",
+                "fitness"):
+        assert key in d
+    assert d["fell"] is False and d["fitness"] == pytest.approx(
+        sum(t["contribution"] for t in d["fitness_terms"].values()))
+
+
+def test_walk_table_and_run_folder(tmp_path):
+    res = runner.invoke(app, ["walk", "--duration", "2", "--speed", "200", "--out",
+                              str(tmp_path / "w")])
+    assert res.exit_code == 0, res.output
+    assert "speed v" in res.stdout and "fitness" in res.stdout
+    for name in ("metrics.json", "gait.toml", "trace.npz", "walk.png"):
+        assert (tmp_path / "w" / name).stat().st_size > 0
+    assert json.loads((tmp_path / "w" / "metrics.json").read_text())["planned_speed_mm_s"] == 200
+    # the written gait is loadable and walks the same
+    again = runner.invoke(app, ["walk", "--json", "--duration", "2", "--gait",
+                                str(tmp_path / "w" / "gait.toml")])
+    first = json.loads((tmp_path / "w" / "metrics.json").read_text())
+    assert json.loads(again.stdout)["speed_mm_s"] == first["speed_mm_s"]
+
+
+@pytest.mark.parametrize(
+    ("toml", "words"),
+    [
+        ("[timing]\nperiod = 3.0\n", ["timing.period", "3.0", "[0.16, 1.2] s"]),
+        ("[locus]\nlift = 3.0\n", ["locus.'lift'", "allowed", "front_lift"]),
+        ("[posture]\nfront_height = true\n", ["posture.front_height", "True", "bool"]),
+    ],
+)
+def test_bad_gait_file_is_one_clear_line(tmp_path, toml, words):
+    p = tmp_path / "bad.toml"
+    p.write_text(toml)
+    res = subprocess.run([*ZMPGAIT, "walk", "--gait", str(p)], capture_output=True, text=True)
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr
+    line = res.stderr.strip()
+    assert line.startswith("zmpgait: error:") and len(line.splitlines()) == 1
+    for w in words:
+        assert w in line
+
+
+def test_infeasible_gait_and_bad_speed_are_user_errors(tmp_path):
+    p = tmp_path / "low.toml"
+    p.write_text("[posture]\nfront_height = 61.0\n")
+    res = runner.invoke(app, ["walk", "--gait", str(p)])
+    assert res.exit_code == 2 and "joint limits" in res.output
+    res = runner.invoke(app, ["walk", "--speed", "9000"])
+    assert res.exit_code == 2 and "allowed speeds" in res.output
+    res = runner.invoke(app, ["walk", "--video", "x.avi"])
+    assert res.exit_code == 2 and ".mp4" in res.output
+
+
+def test_bench_json_keys():
+    res = runner.invoke(app, ["bench", "--json", "--repeats", "1", "--duration", "1"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    for key in ("bare_steps_per_s", "trial_steps_per_s", "batch_steps_per_s",
+                "single_vs_bare", "batch_vs_single"):
+        assert d[key] > 0
+    # one round: the per-round ratio is the ratio of the two throughputs
+    assert d["single_vs_bare"] == pytest.approx(d["trial_steps_per_s"] / d["bare_steps_per_s"])
+    assert d["batch_vs_single"] == pytest.approx(d["batch_steps_per_s"] / d["trial_steps_per_s"])
+
+
+def test_model_writes_loadable_mjcf(tmp_path):
+    import mujoco
+
+    res = runner.invoke(app, ["model", "--out", str(tmp_path)])
+    assert res.exit_code == 0
+    m = mujoco.MjModel.from_xml_path(str(tmp_path / "scene.xml"))
+    assert m.nu == 12
+    assert mujoco.MjModel.from_xml_path(str(tmp_path / "robot.xml")).nu == 12
+
+
+def _gl_available() -> bool:
+    out = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True).stdout
+    return "libEGL.so" in out or "libOSMesa" in out
+
+
+@pytest.mark.skipif(not _gl_available(), reason="no offscreen GL library installed")
+def test_video_renders_moving_frames(tmp_path):
+    import imageio.v2 as imageio
+
+    video = tmp_path / "walk.mp4"
+    res = runner.invoke(app, ["walk", "--duration", "1", "--video", str(video)])
+    assert res.exit_code == 0, res.output
+    reader = imageio.get_reader(str(video))
+    frames = [reader.get_data(i) for i in (0, 20, 40)]
+    assert reader.count_frames() == pytest.approx(30 * 2.3, abs=2)
+    assert frames[0].std() > 10  # not a blank image
+    assert np.abs(frames[0].astype(int) - frames[2]).mean() > 1  # the robot moves
+
+
+def test_video_without_gl_names_the_libraries(tmp_path, monkeypatch):
+    # Every backend's child fails as it does without the system library.
+    from zmpgait.render import video as v
+
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setattr(v, "WORKER", [sys.executable, "-c", (
+        "import sys; sys.exit('cannot open an offscreen context: "
+        "libEGL.so.1: cannot open shared object file')")])
+    with pytest.raises(v.VideoError) as err:
+        v.render_video("<mujoco/>", np.array([0.0, 0.1]), np.zeros((2, 0)), tmp_path / "a.mp4")
+    msg = str(err.value)
+    assert "egl: cannot open an offscreen context" in msg and "libegl1" in msg
+    assert "osmesa" in msg and "libosmesa6" in msg

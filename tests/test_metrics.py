@@ -1,0 +1,80 @@
+import math
+
+import numpy as np
+import pytest
+
+from zmpgait.metrics import FitnessWeights, MetricsConfig, measure
+from zmpgait.sim.trace import Trace
+
+
+def synthetic(v=0.3, angle_deg=0.0, accel=None, head_speed=0.0, z=0.11, total=6.0,
+              walk_start=1.0, tilt_deg=0.0):
+    """A straight walk at speed v [m/s] along angle_deg, sampled like a real trace."""
+    t = np.arange(1, round(total / 0.008) + 1) * 0.008
+    n = t.size
+    a = math.radians(angle_deg)
+    moving = np.clip(t - walk_start, 0, None)
+    pos = np.column_stack([v * moving * math.cos(a), v * moving * math.sin(a), np.full(n, z)])
+    half = math.radians(tilt_deg) / 2
+    quat = np.tile([math.cos(half), math.sin(half), 0.0, 0.0], (n, 1))
+    cam_t = np.arange(0, total, 1 / 30)
+    cm = np.clip(cam_t - walk_start, 0, None)
+    cam = np.column_stack([v * cm * math.cos(a), v * cm * math.sin(a), np.zeros_like(cam_t)])
+    head = np.zeros((n, 3))
+    head[:, 0] = head_speed
+    return Trace(
+        t=t, accel=np.zeros((n, 3)) if accel is None else accel, gyro=np.zeros((n, 3)),
+        head_gyro=head, trunk_pos=pos, trunk_quat=quat, contact=np.ones((n, 4), bool),
+        contact_force=np.zeros((n, 4, 3)), contact_pos=np.zeros((n, 4, 3)),
+        qpos=np.zeros((n, 19)), ctrl=np.zeros((n, 12)), ramp_start=0.0,
+        walk_start=walk_start, cam_t=cam_t, cam_pose=cam, diverged_at=None, frame=0.008,
+    )
+
+
+def test_speed_and_direction_of_a_straight_line():
+    m = measure(synthetic(v=0.3, angle_deg=0.0), period=0.4)
+    assert m.speed_mm_s == pytest.approx(300.0, rel=1e-9)
+    assert m.direction_deviation_deg == pytest.approx(0.0, abs=1e-9)
+    m = measure(synthetic(v=0.3, angle_deg=20.0), period=0.4)
+    assert m.speed_mm_s == pytest.approx(300.0 * math.cos(math.radians(20)), rel=1e-9)
+    assert m.direction_deviation_deg == pytest.approx(20.0, rel=1e-9)
+
+
+def test_accel_change_of_a_square_wave():
+    tr = synthetic()
+    acc = np.zeros((tr.t.size, 3))
+    acc[::2, 2] = 1.0  # alternates 1, 0 every frame: |Δa| = 1 m/s² per 8 ms
+    tr = synthetic(accel=acc)
+    m = measure(tr, period=0.4)
+    assert m.accel_change == pytest.approx(1.0 / 0.008, rel=1e-9)
+
+
+def test_frame_loss_counts_blurred_frames():
+    assert measure(synthetic(head_speed=0.1), 0.4).frame_loss == 0.0
+    assert measure(synthetic(head_speed=5.0), 0.4).frame_loss == 100.0
+    cfg = MetricsConfig(blur_threshold=6.0)
+    assert measure(synthetic(head_speed=5.0), 0.4, cfg).frame_loss == 0.0
+
+
+def test_fitness_is_the_weighted_sum_of_its_terms():
+    acc = np.zeros((750, 3))
+    acc[::2, 0] = 0.5
+    w = FitnessWeights(speed=1.0, direction=2.0, accel_change=0.5, frame_loss=3.0)
+    m = measure(synthetic(v=0.25, angle_deg=10, accel=acc, head_speed=1.0), 0.4,
+                MetricsConfig(weights=w))
+    assert m.fitness.valid
+    want = (m.speed_mm_s - 2.0 * m.direction_deviation_deg - 0.5 * m.accel_change
+            - 3.0 * m.frame_loss)
+    assert m.fitness.total == pytest.approx(want, rel=1e-12)
+    assert sum(t.contribution for t in m.fitness.terms.values()) == pytest.approx(want)
+    assert m.fitness.terms["frame_loss"].value == 100.0
+
+
+def test_falls_make_the_trial_invalid():
+    low = measure(synthetic(z=0.03), 0.4)
+    assert low.fell and not low.fitness.valid and "fell" in low.fitness.reason
+    assert math.isinf(low.fitness.total)
+    tipped = measure(synthetic(tilt_deg=80), 0.4)
+    assert tipped.fell and tipped.fall_time == pytest.approx(0.008)
+    upright = measure(synthetic(tilt_deg=30), 0.4)
+    assert not upright.fell

@@ -1,0 +1,82 @@
+import mujoco
+import numpy as np
+
+from zmpgait.gait.kinematic import KinematicTrot
+from zmpgait.gait.presets import trot
+from zmpgait.robot.ers7 import JOINTS, LEGS, leg_side
+from zmpgait.robot.mjcf import ACTUATOR_NAMES, robot_mjcf, to_xml
+from zmpgait.sim.trial import TrialConfig
+from zmpgait.world import build_model
+
+
+def test_robot_alone_and_scene_compile(robot):
+    alone = mujoco.MjModel.from_xml_string(to_xml(robot_mjcf(robot)))
+    assert alone.nu == 12
+    scene = build_model(robot)
+    assert scene.nu == 12 and scene.nq == 19
+    assert [scene.actuator(i).name for i in range(12)] == list(ACTUATOR_NAMES)
+
+
+def test_constants_match_compiled_model(robot):
+    m = build_model(robot)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(m.body_subtreemass[m.body("trunk").id], robot.total_mass)
+    assert abs(robot.total_mass - 1.6) < 0.05  # ERS-7 ~1.6 kg with battery
+    assert round(robot.motion_frame / m.opt.timestep) * m.opt.timestep == robot.motion_frame
+    for leg in LEGS:
+        geom = robot.leg(leg)
+        hip = np.array(geom.hip) * [1, leg_side(leg), 1]
+        np.testing.assert_allclose(m.body(f"{leg}_rotator").pos, hip)
+        for j, name in enumerate(JOINTS):
+            jid = m.joint(f"{leg}_{name}").id
+            np.testing.assert_allclose(m.jnt_range[jid], geom.limits.as_tuple()[j])
+            assert m.dof_damping[m.jnt_dofadr[jid]] == robot.servo.damping
+            assert m.dof_armature[m.jnt_dofadr[jid]] == robot.servo.armature
+            a = m.actuator(f"{leg}_{name}")
+            assert a.gainprm[0] == robot.servo.kp
+            np.testing.assert_allclose(a.forcerange, [-robot.servo.torque_limit,
+                                                      robot.servo.torque_limit])
+            np.testing.assert_allclose(a.ctrlrange, geom.limits.as_tuple()[j])
+        assert m.geom(f"{leg}_paw").size[0] == robot.contact.paw_radius
+    assert m.geom("lf_forearm").contype != 0 and m.geom("lh_shin").contype == 0
+    for name in ("body_accel", "body_gyro", "head_gyro", "trunk_pos", "trunk_quat",
+                 "lf_contact"):
+        assert m.sensor(name).id >= 0
+
+
+def test_random_bounded_controls_raise_no_warning(robot):
+    m = build_model(robot)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    lo, hi = m.actuator_ctrlrange.T
+    d.qpos[2] = 0.2
+    n_frames = int(10.0 / robot.motion_frame)
+    n_sub = round(robot.motion_frame / m.opt.timestep)
+    target = rng.uniform(lo, hi)
+    for k in range(n_frames):
+        if k % 25 == 0:  # a new random posture every 0.2 s
+            target = rng.uniform(lo, hi)
+        d.ctrl[:] = target
+        mujoco.mj_step(m, d, n_sub)
+    assert d.time > 9.99
+    assert all(w.number == 0 for w in d.warning), [w.number for w in d.warning]
+    assert np.isfinite(d.qpos).all()
+
+
+def test_standing_pose_holds_height(sim):
+    gait = trot()
+
+    class Stand(KinematicTrot):
+        def joint_targets(self, t, amplitude):
+            return super().joint_targets(t, np.zeros_like(amplitude))
+
+    planner = Stand(gait, sim.robot)
+    trace = sim.run_one(planner, TrialConfig(settle=0.5, ramp=0.0, duration=5.0))
+    z = trace.trunk_pos[trace.t >= 0.5, 2]
+    assert np.ptp(z) < 0.005
+    assert abs(z.mean() - planner.pose.height) < 0.005
+    assert trace.contact[trace.t >= 0.5].all()
+    # weight carried by the four legs
+    total = trace.contact_force[-1, :, 2].sum()
+    np.testing.assert_allclose(total, sim.robot.total_mass * 9.81, rtol=0.01)
