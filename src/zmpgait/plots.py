@@ -33,9 +33,10 @@ def plot_walk(trace: Trace, metrics: Metrics, path: str | Path, title: str = "")
     a.plot(trace.trunk_pos[:, 0] * 1e3, trace.trunk_pos[:, 1] * 1e3, color="C0", lw=1.5,
            label="body origin")
     a.axhline(0, color="k", lw=0.8, ls="--", label="planned direction")
-    a.set_aspect("equal", adjustable="datalim")
+    span = max(100.0, 1.3 * float(np.abs(trace.trunk_pos[:, 1]).max()) * 1e3)
+    a.set_ylim(-span, span)
     a.set_xlabel("x [mm]")
-    a.set_ylabel("y [mm]")
+    a.set_ylabel("y [mm] (scale stretched)")
     a.set_title("path seen from above")
     a.legend(loc="best", fontsize=8)
 
