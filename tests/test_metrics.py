@@ -24,7 +24,7 @@ def synthetic(v=0.3, angle_deg=0.0, accel=None, head_speed=0.0, z=0.11, total=6.
     head[:, 0] = head_speed
     return Trace(
         t=t, accel=np.zeros((n, 3)) if accel is None else accel, gyro=np.zeros((n, 3)),
-        head_gyro=head, trunk_pos=pos, trunk_quat=quat, contact=np.ones((n, 4), bool),
+        head_gyro=head, trunk_pos=pos, trunk_quat=quat, com=pos, contact=np.ones((n, 4), bool),
         contact_force=np.zeros((n, 4, 3)), contact_pos=np.zeros((n, 4, 3)),
         qpos=np.zeros((n, 19)), ctrl=np.zeros((n, 12)), ramp_start=0.0,
         walk_start=walk_start, cam_t=cam_t, cam_pose=cam, diverged_at=None, frame=0.008,

@@ -38,9 +38,11 @@ def user_errors() -> Iterator[None]:
 
 @app.command()
 def walk(
-    preset: Annotated[str | None, typer.Option(help="gait preset name (default: trot)")] = None,
+    preset: Annotated[str | None, typer.Option(
+        help="gait preset: trot, zmp-trot (default: the planner's)")] = None,
     gait: Annotated[Path | None, typer.Option(help="gait TOML file", dir_okay=False)] = None,
-    planner: Annotated[str, typer.Option(help="gait planner: kinematic")] = "kinematic",
+    planner: Annotated[str | None, typer.Option(
+        help="gait planner: kinematic or zmp (default: the gait's own)")] = None,
     speed: Annotated[float | None, typer.Option(
         help="speed command [mm/s]; sets the step length")] = None,
     duration: Annotated[float, typer.Option(help="walking time after the ramp [s]")] = 10.0,
@@ -57,7 +59,7 @@ def walk(
     with user_errors():
         if video is not None and video.suffix.lower() != ".mp4":
             raise ParameterError(f"--video must name an .mp4 file, got {str(video)!r}")
-        g = resolve_gait(preset, gait, speed)
+        g = resolve_gait(preset, gait, speed, planner)
         result = run_walk(g, planner, TrialConfig(duration=duration, seed=seed))
         if out is not None:
             write_walk(result, out)

@@ -16,6 +16,10 @@ All measures are taken over the *steady part* of a trial: from
   section 5 item 2). The default threshold, 0.72 rad/s, moves the image by
   5 px of the 208-px-wide layer (56.9° field of view) within one frame.
 
+Not in the fitness, reported beside it: how well the measured centre of
+pressure stays inside the planned support polygon during two-leg stance
+(:mod:`zmpgait.zmp.measured`).
+
 A trial that falls or whose simulation diverges is invalid with its reason.
 """
 
@@ -26,7 +30,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from zmpgait.robot.ers7 import RobotDescription, ers7
 from zmpgait.sim.trace import Trace
+from zmpgait.zmp.measured import cop_support
 
 
 @dataclass(frozen=True)
@@ -110,6 +116,10 @@ class Metrics:
     fall_time: float | None
     diverged: bool
     steady_time: float
+    cop_inside_fraction: float
+    cop_margin_mm: float
+    cop_margin_actual_mm: float
+    two_leg_stance_s: float
     fitness: Fitness
 
     def as_dict(self) -> dict[str, object]:
@@ -122,6 +132,10 @@ class Metrics:
             "fall_time_s": self.fall_time,
             "diverged": self.diverged,
             "steady_time_s": self.steady_time,
+            "cop_inside_fraction": self.cop_inside_fraction,
+            "cop_margin_mm": self.cop_margin_mm,
+            "cop_margin_actual_mm": self.cop_margin_actual_mm,
+            "two_leg_stance_s": self.two_leg_stance_s,
             "valid": self.fitness.valid,
             "reason": self.fitness.reason,
             "fitness": self.fitness.total if self.fitness.valid else None,
@@ -186,13 +200,15 @@ def frame_loss(trace: Trace, start: float, threshold: float) -> float:
     return float(100.0 * np.mean(mean[counts > 0] > threshold))
 
 
-def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None) -> Metrics:
+def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None,
+            robot: RobotDescription | None = None) -> Metrics:
     """All metrics and the fitness of one trace.
 
     Args:
         trace: the trial recording.
         period: the gait's cycle period [s] (direction-deviation window).
         cfg: measurement settings.
+        robot: the robot that walked (default ERS-7), for the support polygon.
     """
     cfg = cfg or MetricsConfig()
     start = trace.walk_start + cfg.skip
@@ -202,6 +218,7 @@ def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None) -> Me
     dev = direction_deviation(trace, start, period)
     sig = accel_change(trace, start)
     mu = frame_loss(trace, start, cfg.blur_threshold)
+    cop = cop_support(trace, robot or ers7(), start)
     w = cfg.weights
     terms = {
         "speed": Term(v, "mm/s", w.speed, +1.0),
@@ -227,5 +244,9 @@ def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None) -> Me
         fall_time=ft,
         diverged=diverged,
         steady_time=float(trace.t[-1] - start),
+        cop_inside_fraction=cop.inside_fraction,
+        cop_margin_mm=cop.margin_mm,
+        cop_margin_actual_mm=cop.actual_margin_mm,
+        two_leg_stance_s=cop.frames * trace.frame,
         fitness=fit,
     )

@@ -14,13 +14,15 @@ import numpy as np
 from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.kinematic import InfeasibleGait, KinematicTrot
 from zmpgait.gait.params import GaitParams, ParameterError
-from zmpgait.gait.presets import preset
+from zmpgait.gait.presets import DEFAULT_PRESET, preset
+from zmpgait.gait.zmp import ZmpTrot
 from zmpgait.metrics import Metrics, MetricsConfig, measure
+from zmpgait.robot.ers7 import RobotDescription
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
 from zmpgait.world import scene_xml
 
-PLANNERS = {"kinematic": KinematicTrot}
+PLANNERS = {"kinematic": KinematicTrot, "zmp": ZmpTrot}
 """Gait planners by name."""
 
 
@@ -39,35 +41,52 @@ class WalkResult:
 
 
 def resolve_gait(preset_name: str | None = None, gait_file: str | Path | None = None,
-                 speed: float | None = None) -> GaitParams:
-    """The gait from a preset or a file, with an optional speed command [mm/s]."""
+                 speed: float | None = None, planner: str | None = None) -> GaitParams:
+    """The gait from a preset or a file, with an optional speed command [mm/s].
+
+    With neither, the default preset of ``planner`` (``trot`` or ``zmp-trot``).
+    """
     if preset_name is not None and gait_file is not None:
         raise ParameterError("give either a preset or a gait file, not both")
-    gait = load_gait(gait_file) if gait_file is not None else preset(preset_name or "trot")
+    if planner is not None and planner not in DEFAULT_PRESET:
+        raise ParameterError(f"unknown planner {planner!r}; known: {', '.join(DEFAULT_PRESET)}")
+    if gait_file is not None:
+        gait = load_gait(gait_file)
+    else:
+        gait = preset(preset_name or DEFAULT_PRESET[planner or "kinematic"])
     return gait.with_speed(speed) if speed is not None else gait
 
 
-def run_walk(gait: GaitParams, planner: str = "kinematic", trial: TrialConfig | None = None,
+def make_planner(gait: GaitParams, robot: RobotDescription, planner: str | None = None):
+    """The planner named ``planner`` (default: the gait's own) for ``gait``."""
+    planner = planner or gait.planner
+    if planner not in PLANNERS:
+        raise ParameterError(f"unknown planner {planner!r}; known: {', '.join(PLANNERS)}")
+    return PLANNERS[planner](gait, robot)
+
+
+def run_walk(gait: GaitParams, planner: str | None = None, trial: TrialConfig | None = None,
              metrics: MetricsConfig | None = None, sim: Simulator | None = None) -> WalkResult:
-    """Simulate and measure one trial of ``gait``.
+    """Simulate and measure one trial of ``gait`` with ``planner`` (default: its own).
 
     Raises:
         ParameterError: unknown planner.
         InfeasibleGait: the gait's paw targets are unreachable.
     """
+    planner = planner or gait.planner
     if planner not in PLANNERS:
         raise ParameterError(f"unknown planner {planner!r}; known: {', '.join(PLANNERS)}")
     trial = trial or TrialConfig()
     own = sim is None
     sim = sim or Simulator(nthread=0)
     try:
-        out = sim.run_one(PLANNERS[planner](gait, sim.robot), trial)
+        out = sim.run_one(make_planner(gait, sim.robot, planner), trial)
     finally:
         if own:
             sim.close()
     if isinstance(out, TrialFailure):
         raise InfeasibleGait(out.reason)
-    return WalkResult(gait, planner, out, measure(out, gait.timing.period, metrics))
+    return WalkResult(gait, planner, out, measure(out, gait.timing.period, metrics, sim.robot))
 
 
 def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
@@ -86,7 +105,7 @@ def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
     p = out / "trace.npz"
     tr = result.trace
     np.savez_compressed(p, **{k: getattr(tr, k) for k in (
-        "t", "accel", "gyro", "head_gyro", "trunk_pos", "trunk_quat", "contact",
+        "t", "accel", "gyro", "head_gyro", "trunk_pos", "trunk_quat", "com", "contact",
         "contact_force", "contact_pos", "qpos", "ctrl", "cam_t", "cam_pose")})
     files.append(p)
     files.append(plot_walk(tr, result.metrics, out / "walk.png",

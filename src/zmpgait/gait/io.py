@@ -3,9 +3,11 @@
 Layout::
 
     name = "my-gait"            # optional
-    [posture]  front_height = 85.0 ...
+    planner = "zmp"             # optional: kinematic (default) or zmp
+    [posture]  front_height = 110.0 ...
     [timing]   period = 0.4 ...
     [locus]    step_length = 120.0 ...
+    [zmp]      degree = 3, x_genes = [...], y_genes = [...]
 
 A missing key takes the default preset's value; an unknown key, a wrong type
 or an out-of-bounds value is refused with :class:`ParameterError`.
@@ -18,18 +20,18 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from zmpgait.gait.params import GaitParams, Locus, ParameterError, Posture, Timing
+from zmpgait.gait.params import GaitParams, Locus, ParameterError, Posture, Timing, ZmpParams
 
-_GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus}
+_GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus, "zmp": ZmpParams}
 
 
 def gait_from_dict(data: dict[str, Any], base: GaitParams | None = None) -> GaitParams:
     """Build a gait from a nested dict, filling gaps from ``base``."""
     base = base or GaitParams()
-    unknown = sorted(set(data) - {"name", *_GROUP_TYPES})
+    unknown = sorted(set(data) - {"name", "planner", *_GROUP_TYPES})
     if unknown:
         raise ParameterError(
-            f"unknown key {unknown[0]!r}; allowed top-level keys: name, "
+            f"unknown key {unknown[0]!r}; allowed top-level keys: name, planner, "
             + ", ".join(_GROUP_TYPES)
         )
     groups = {}
@@ -47,7 +49,10 @@ def gait_from_dict(data: dict[str, Any], base: GaitParams | None = None) -> Gait
     name = data.get("name", base.name)
     if not isinstance(name, str):
         raise ParameterError(f"name = {name!r} must be a string")
-    return GaitParams(name=name, **groups)
+    planner = data.get("planner", base.planner)
+    if not isinstance(planner, str):
+        raise ParameterError(f"planner = {planner!r} must be a string")
+    return GaitParams(name=name, planner=planner, **groups)
 
 
 def load_gait(path: str | Path, base: GaitParams | None = None) -> GaitParams:
@@ -68,7 +73,7 @@ def load_gait(path: str | Path, base: GaitParams | None = None) -> GaitParams:
 def dump_gait(gait: GaitParams) -> str:
     """TOML text of a gait, loadable by :func:`load_gait`."""
     d = gait.to_dict()
-    lines = [f'name = "{d["name"]}"']
+    lines = [f'name = "{d["name"]}"', f'planner = "{d["planner"]}"']
     for section in GaitParams.GROUPS:
         lines += ["", f"[{section}]"]
         lines += [f"{k} = {v!r}" for k, v in d[section].items()]

@@ -104,12 +104,14 @@ class KinematicTrot:
         Raises:
             InfeasibleGait: if any paw target is unreachable.
         """
-        feet = horizontal_to_body(self.feet_horizontal(t, amplitude), self.pose)
-        try:
-            return solve_body_ik(self.robot, feet)
-        except UnreachableError as exc:
-            raise InfeasibleGait(f"gait {self.gait.name!r}: {exc}") from None
+        return self._ik(horizontal_to_body(self.feet_horizontal(t, amplitude), self.pose))
 
     def standing_targets(self) -> NDArray[np.float64]:
         """Joint targets of the standing pose (all paws at neutral), ``(12,)``."""
-        return self.joint_targets(np.zeros(1), np.zeros(1))[0]
+        return self._ik(horizontal_to_body(self.neutral[None], self.pose))[0]
+
+    def _ik(self, feet_body: NDArray) -> NDArray[np.float64]:
+        try:
+            return solve_body_ik(self.robot, feet_body)
+        except UnreachableError as exc:
+            raise InfeasibleGait(f"gait {self.gait.name!r}: {exc}") from None

@@ -103,16 +103,97 @@ class Locus(_Group):
     )
 
 
+ZMP_SAMPLES = (3, 12)
+"""Allowed number of ZMP samples m + 1."""
+ZMP_DEGREE = (1, 6)
+"""Allowed polynomial degree n."""
+
+
+def _default_x_genes() -> tuple[float, ...]:
+    return (0.5,) * 5
+
+
+def _default_y_genes() -> tuple[float, ...]:
+    return (0.0,) * 5
+
+
+@dataclass(frozen=True)
+class ZmpParams:
+    """ZMP trajectory genes (PAPER.md section 2.2).
+
+    Attributes:
+        degree: polynomial degree n of the fitted ZMP curve.
+        x_genes: m + 1 values in [0, 1]; sample i sits at this fraction of the
+            i-th of m + 1 equal slabs of the x-range the ZMP travels.
+        y_genes: m + 1 values in [0, 1]; 0 = the polygon's lower edge at that
+            x, 1 = its upper edge (eq 7's bounds), 0.5 = the middle. The
+            default, 0, is the F0-F3 edge: the line between the stance paws.
+    """
+
+    section: ClassVar[str] = "zmp"
+    degree: int = 3
+    x_genes: tuple[float, ...] = dataclasses.field(default_factory=_default_x_genes)
+    y_genes: tuple[float, ...] = dataclasses.field(default_factory=_default_y_genes)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.degree, bool) or not isinstance(self.degree, int):
+            raise ParameterError(f"zmp.degree = {self.degree!r} must be an integer in "
+                                 f"[{ZMP_DEGREE[0]}, {ZMP_DEGREE[1]}]")
+        if not ZMP_DEGREE[0] <= self.degree <= ZMP_DEGREE[1]:
+            raise ParameterError(f"zmp.degree = {self.degree} is out of bounds; allowed "
+                                 f"[{ZMP_DEGREE[0]}, {ZMP_DEGREE[1]}]")
+        for name in ("x_genes", "y_genes"):
+            genes = getattr(self, name)
+            if not isinstance(genes, list | tuple):
+                raise ParameterError(f"zmp.{name} = {genes!r} must be a list of numbers in [0, 1]")
+            if not ZMP_SAMPLES[0] <= len(genes) <= ZMP_SAMPLES[1]:
+                raise ParameterError(
+                    f"zmp.{name} has {len(genes)} values; allowed {ZMP_SAMPLES[0]} to "
+                    f"{ZMP_SAMPLES[1]} (the number of ZMP samples m + 1)")
+            for i, g in enumerate(genes):
+                if isinstance(g, bool) or not isinstance(g, int | float) or not (
+                        math.isfinite(g) and 0.0 <= g <= 1.0):
+                    raise ParameterError(f"zmp.{name}[{i}] = {g!r} is out of bounds; "
+                                         "allowed [0, 1]")
+            object.__setattr__(self, name, tuple(float(g) for g in genes))
+        if len(self.x_genes) != len(self.y_genes):
+            raise ParameterError(f"zmp.x_genes has {len(self.x_genes)} values but zmp.y_genes "
+                                 f"{len(self.y_genes)}; they must be equal (m + 1 samples)")
+        if len(self.x_genes) - 1 < self.degree:
+            raise ParameterError(
+                f"zmp.degree = {self.degree} needs at least {self.degree + 1} samples "
+                f"(m >= n), got {len(self.x_genes)}")
+
+    @property
+    def samples(self) -> int:
+        """m + 1."""
+        return len(self.x_genes)
+
+
+PLANNER_NAMES = ("kinematic", "zmp")
+"""Gait planners: the kinematic baseline and the ZMP-planned gait."""
+
+
 @dataclass(frozen=True)
 class GaitParams:
-    """A complete trot gait: posture, timing, locus."""
+    """A complete trot gait: posture, timing, locus, ZMP genes, and its planner.
+
+    The kinematic planner ignores the ZMP genes.
+    """
 
     posture: Posture = dataclasses.field(default_factory=Posture)
     timing: Timing = dataclasses.field(default_factory=Timing)
     locus: Locus = dataclasses.field(default_factory=Locus)
+    zmp: ZmpParams = dataclasses.field(default_factory=ZmpParams)
     name: str = "custom"
+    planner: str = "kinematic"
 
-    GROUPS: ClassVar[tuple[str, ...]] = ("posture", "timing", "locus")
+    GROUPS: ClassVar[tuple[str, ...]] = ("posture", "timing", "locus", "zmp")
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNER_NAMES:
+            raise ParameterError(f"planner = {self.planner!r} is unknown; allowed: "
+                                 + ", ".join(PLANNER_NAMES))
 
     @property
     def planned_speed(self) -> float:
@@ -135,10 +216,11 @@ class GaitParams:
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (TOML layout)."""
-        out: dict[str, Any] = {"name": self.name}
+        out: dict[str, Any] = {"name": self.name, "planner": self.planner}
         for g in self.GROUPS:
-            out[g] = {
-                f.name: getattr(getattr(self, g), f.name)
-                for f in dataclasses.fields(getattr(self, g))
-            }
+            group = getattr(self, g)
+            out[g] = {}
+            for f in dataclasses.fields(group):
+                value = getattr(group, f.name)
+                out[g][f.name] = list(value) if isinstance(value, tuple) else value
         return out

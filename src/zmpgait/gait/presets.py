@@ -5,9 +5,10 @@ A change of a preset's behaviour gets a new preset name, not a silent edit.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
-from zmpgait.gait.params import GaitParams, Locus, ParameterError, Posture, Timing
+from zmpgait.gait.params import GaitParams, Locus, ParameterError, Posture, Timing, ZmpParams
 
 
 def trot() -> GaitParams:
@@ -25,7 +26,22 @@ def trot() -> GaitParams:
     )
 
 
-PRESETS: dict[str, Callable[[], GaitParams]] = {"trot": trot}
+def zmp_trot() -> GaitParams:
+    """Default ZMP-planned trot: the ``trot`` parameters, ZMP on the paw line.
+
+    The ZMP samples sit on the polygon's F0-F3 edge (y genes 0), the diagonal
+    line between the two stance paws: with paw-only contact (no forearm on the
+    ground) that line is where the centre of pressure can be (docs/zmp.md).
+    """
+    return dataclasses.replace(trot(), name="zmp-trot", planner="zmp",
+                               zmp=ZmpParams(degree=3, x_genes=(0.5,) * 5, y_genes=(0.0,) * 5))
+
+
+PRESETS: dict[str, Callable[[], GaitParams]] = {"trot": trot, "zmp-trot": zmp_trot}
+
+
+DEFAULT_PRESET = {"kinematic": "trot", "zmp": "zmp-trot"}
+"""The default preset of each planner."""
 
 
 def preset(name: str) -> GaitParams:

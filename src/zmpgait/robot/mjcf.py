@@ -10,7 +10,8 @@ relies on:
 - sites ``{leg}_paw`` (paw-ball centre), ``{leg}_knee``, ``accelerometer``,
   ``camera``, ``trunk_origin``;
 - sensors ``body_accel``, ``body_gyro``, ``trunk_pos``, ``trunk_quat``,
-  ``head_gyro``, ``{leg}_contact`` (found, net force, centre of pressure).
+  ``head_gyro``, ``robot_com`` (whole-robot CoM, world frame),
+  ``{leg}_contact`` (found, net force, centre of pressure).
 """
 
 from __future__ import annotations
@@ -168,6 +169,7 @@ def robot_mjcf(robot: RobotDescription, timestep: float = 0.002) -> ET.Element:
     _sub(sens, "framepos", name="trunk_pos", objtype="site", objname="trunk_origin")
     _sub(sens, "framequat", name="trunk_quat", objtype="site", objname="trunk_origin")
     _sub(sens, "gyro", name="head_gyro", site="camera")
+    _sub(sens, "subtreecom", name="robot_com", body="trunk")
     for leg in LEGS:
         _sub(sens, "contact", name=f"{leg}_contact", subtree1=f"{leg}_rotator",
              body2="world", data="found force pos", reduce="netforce")

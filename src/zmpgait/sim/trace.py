@@ -43,6 +43,7 @@ class Trace:
         head_gyro: head-camera angular velocity [rad/s], ``(n, 3)``.
         trunk_pos: body origin, world frame [m], ``(n, 3)``.
         trunk_quat: body orientation (w, x, y, z), ``(n, 4)``.
+        com: whole-robot centre of mass, world frame [m], ``(n, 3)``.
         contact: paw/leg ground contact found, ``(n, 4)`` bool, legs in LEGS order.
         contact_force: net contact force per leg, world frame [N], ``(n, 4, 3)``.
         contact_pos: centre of pressure of each leg's contacts [m], ``(n, 4, 3)``.
@@ -62,6 +63,7 @@ class Trace:
     head_gyro: NDArray
     trunk_pos: NDArray
     trunk_quat: NDArray
+    com: NDArray
     contact: NDArray
     contact_force: NDArray
     contact_pos: NDArray
@@ -77,6 +79,32 @@ class Trace:
     @property
     def legs(self) -> tuple[str, ...]:
         return LEGS
+
+    @property
+    def cop(self) -> NDArray:
+        """Measured centre of pressure on the ground [m], ``(n, 2)``, world frame.
+
+        The normal-force-weighted mean of the legs' contact centres (each the
+        force-weighted centroid of that leg's contacts); NaN with no contact.
+        """
+        fz = np.clip(self.contact_force[..., 2], 0.0, None)
+        total = fz.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cop = np.einsum("nl,nli->ni", fz, self.contact_pos[..., :2]) / total[:, None]
+        return np.where(total[:, None] > 1e-6, cop, np.nan)
+
+    def body_to_world(self, points: NDArray) -> NDArray:
+        """Points in the body frame at each frame, ``(n, ..., 3)``, to the world."""
+        w, x, y, z = self.trunk_quat.T
+        rot = np.stack([
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ], -2)
+        extra = points.ndim - 2
+        rot = rot.reshape(rot.shape[:1] + (1,) * extra + (3, 3))
+        pos = self.trunk_pos.reshape(self.trunk_pos.shape[:1] + (1,) * extra + (3,))
+        return np.einsum("...ij,...j->...i", rot, points) + pos
 
     @property
     def up_z(self) -> NDArray:

@@ -251,6 +251,7 @@ class Simulator:
             head_gyro=take(s, "head_gyro"),
             trunk_pos=take(s, "trunk_pos"),
             trunk_quat=take(s, "trunk_quat"),
+            com=take(s, "robot_com"),
             contact=contacts[..., 0] > 0,
             contact_force=-contacts[..., 1:4],  # ground reaction on the leg
             contact_pos=contacts[..., 4:7],

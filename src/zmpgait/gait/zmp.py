@@ -1,0 +1,198 @@
+"""The ZMP-planned trot (PAPER.md section 2 and section 5 items 3-4).
+
+Per gait cycle, each diagonal pair owns the half-cycle *window* of times
+closer to its own mid-stance than to the other pair's. In the *cycle frame*
+(ground-fixed; the nominal CoG moves along +x at the commanded speed v):
+
+1. the pair's support polygon (eqs 1-7) is built from its legs at mid-stance
+   of the kinematic posture; the other pair's is its mirror image in y;
+2. the ZMP genes place m+1 samples inside the polygon over the x-range the
+   ZMP travels in the window, and a degree-n polynomial y = f(x) is fitted
+   (eqs 8-11); the other pair uses the mirrored samples;
+3. the ZMP's time law: its x advances with the nominal CoG, x_zmp = v t, and
+   y_zmp = f(x_zmp); it is held constant over each planning interval (~8 ms);
+4. the CoG follows the LIPM (eqs 12-19) from the one start state that makes
+   the motion periodic (after a cycle: advanced by the step, same y);
+5. the body is taken as still and the feet as moving: every paw target is the
+   kinematic one minus the CoG's deviation from its nominal path (its *sway*),
+   so stance paws follow the planned CoG and swing paws keep their locus in
+   the world, continuous where stance hands over to swing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zmpgait.gait.kinematic import KinematicTrot
+from zmpgait.gait.params import GaitParams
+from zmpgait.robot.com import body_com
+from zmpgait.robot.ers7 import LEGS, RobotDescription
+from zmpgait.robot.kinematics import hip_position, knee_fk, rot_y
+from zmpgait.zmp.fit import ZmpCurve, fit_zmp_curve, zmp_samples
+from zmpgait.zmp.lipm import affine_map, lipm_transition, periodic_start, zmp_matrix
+from zmpgait.zmp.polygon import SupportPolygon, support_polygon
+
+PAIRS: tuple[tuple[str, str], ...] = (("lf", "rh"), ("rf", "lh"))
+"""Diagonal stance pairs (front leg, rear leg): A = LF+RH, B = RF+LH."""
+
+PLAN_FRAME = 0.008  # [s] target planning interval (the motion frame)
+
+
+@dataclass(frozen=True)
+class ZmpPlan:
+    """One cycle of the plan, in the cycle frame (x along the walk) [m, s].
+
+    Attributes:
+        com_height: CoG height z of the LIPM.
+        com_offset: CoM relative to the body origin in the horizontal frame.
+        t0: start of the cycle (start of pair A's window), gait time.
+        dt: planning interval; the cycle is ``2 * n_half`` of them.
+        mid: mid-stance times of pairs A and B.
+        polygons: support polygon of each pair at its mid-stance, relative to
+            the nominal CoG at that moment (the pair frame).
+        samples: ZMP samples of each pair, pair frame, ``(2, m+1, 2)``.
+        curves: fitted ZMP curves of each pair, pair frame.
+        zmp: ZMP of every interval, cycle frame, ``(2 n_half, 2)``.
+        states: CoG states D at the interval ends, ``(2 n_half + 1, 2, 2)``.
+        speed: nominal CoG speed v [m/s].
+        notes: fallbacks taken (degenerate polygons), as words.
+    """
+
+    com_height: float
+    com_offset: NDArray
+    t0: float
+    dt: float
+    n_half: int
+    mid: tuple[float, float]
+    polygons: tuple[SupportPolygon, SupportPolygon]
+    samples: NDArray
+    curves: tuple[ZmpCurve, ZmpCurve]
+    zmp: NDArray
+    states: NDArray
+    speed: float
+    period: float
+    notes: tuple[str, ...]
+
+    @property
+    def t(self) -> NDArray:
+        """Interval end times of the cycle, ``(2 n_half + 1,)``."""
+        return self.t0 + self.dt * np.arange(2 * self.n_half + 1)
+
+    def cog(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Planned CoG state at any gait time, exact (eq 15), ``(N, 2, 2)``."""
+        t = np.asarray(t, float)
+        cycles = np.floor((t - self.t0) / self.period)
+        tau = t - self.t0 - cycles * self.period
+        k = np.minimum((tau // self.dt).astype(int), 2 * self.n_half - 1)
+        q = lipm_transition(tau - k * self.dt, self.com_height)
+        z = zmp_matrix(self.zmp[k])
+        d = q @ self.states[k] + (np.eye(2) - q) @ z
+        d[:, 0, 0] += cycles * self.speed * self.period
+        return d
+
+    def sway(self, t: ArrayLike) -> NDArray[np.float64]:
+        """CoG minus its nominal position (v t, 0) [m], ``(N, 2)``."""
+        t = np.asarray(t, float)
+        d = self.cog(t)
+        return np.column_stack([d[:, 0, 0] - self.speed * t, d[:, 0, 1]])
+
+    @property
+    def sway_amplitude(self) -> float:
+        """Peak lateral CoG sway over a cycle [m]."""
+        t = self.t0 + np.linspace(0.0, self.period, 400)
+        return float(np.max(np.abs(self.sway(t)[:, 1])))
+
+    def pair_origin(self, pair: int, cycle: int = 0) -> NDArray:
+        """Cycle-frame position of pair ``pair``'s frame origin."""
+        return np.array([self.speed * (self.mid[pair] + cycle * self.period), 0.0])
+
+
+def _mirror_polygon(p: SupportPolygon) -> SupportPolygon:
+    m = np.array([1.0, -1.0])
+    return SupportPolygon(vertices=(p.vertices * m)[..., ::-1, :], f0=p.f0 * m,
+                          f0p=p.f0p * m, f3=p.f3 * m, reason=p.reason)
+
+
+class ZmpTrot(KinematicTrot):
+    """ZMP-planned trot (see module doc)."""
+
+    name = "zmp"
+
+    def __init__(self, gait: GaitParams, robot: RobotDescription) -> None:
+        super().__init__(gait, robot)
+        self.plan = self._make_plan()
+
+    def _pair_polygon(self, front: str, rear: str, stand_q: NDArray,
+                      com_h: NDArray) -> SupportPolygon:
+        """Polygon of one pair at mid-stance, horizontal frame, CoM at origin."""
+        pose = self.pose
+        i_f, i_r = LEGS.index(front), LEGS.index(rear)
+        geom = self.robot.leg(front)
+        side = 1.0 if front[0] == "l" else -1.0
+        knee_b = hip_position(self.robot, front) + knee_fk(
+            geom, stand_q[3 * i_f:3 * i_f + 3]) * np.array([1.0, side, 1.0])
+        shoulder = rot_y(np.array(pose.pitch), hip_position(self.robot, front))
+        knee = rot_y(np.array(pose.pitch), knee_b)
+        reach = (np.linalg.norm(geom.knee) + np.linalg.norm(np.subtract(geom.paw, geom.knee))
+                 + self.robot.contact.paw_radius)
+        shift = np.array([com_h[0], com_h[1], 0.0])
+        return support_polygon(shoulder - shift, knee - shift, self.neutral[i_f] - shift,
+                               self.neutral[i_r] - shift, reach=float(reach),
+                               ground_z=-pose.height)
+
+    def _make_plan(self) -> ZmpPlan:
+        g, robot = self.gait, self.robot
+        period, beta, phi = g.timing.period, g.timing.duty_factor, g.timing.diagonal_phase
+        v = g.locus.step_length * 1e-3 / period
+        stand_q = self.standing_targets()
+        com_b = body_com(robot, stand_q)
+        com_h = rot_y(np.array(self.pose.pitch), com_b)
+        z = self.pose.height + float(com_h[2])
+
+        n_half = max(1, round(0.5 * period / PLAN_FRAME))
+        dt = 0.5 * period / n_half
+        t0 = 0.5 * (phi + beta - 1.0) * period  # start of pair A's window
+        mid = (0.5 * beta * period, (phi + 0.5 * beta) * period)
+        poly_a = self._pair_polygon(*PAIRS[0], stand_q, com_h)
+        polygons = (poly_a, _mirror_polygon(poly_a))
+
+        zp = g.zmp
+        samples, curves, zmp = [], [], []
+        for w in range(2):
+            start = t0 + w * 0.5 * period
+            lo, hi = v * (start - mid[w]), v * (start + 0.5 * period - mid[w])
+            pts = zmp_samples(zp.x_genes, zp.y_genes, poly_a.vertices, lo, hi)
+            if w == 1:
+                pts = pts * np.array([1.0, -1.0])
+            samples.append(pts)
+            curve = fit_zmp_curve(pts[:, 0], pts[:, 1], zp.degree)
+            curves.append(curve)
+            tc = start + dt * (np.arange(n_half) + 0.5)
+            x_rel = v * (tc - mid[w])
+            zmp.append(np.column_stack([v * tc, curve(x_rel)]))
+        zmp_all = np.concatenate(zmp)
+        a, b = affine_map(zmp_all, dt, z)
+        d0 = periodic_start(a, b, v * period)
+        states = np.empty((2 * n_half + 1, 2, 2))
+        states[0] = d0
+        q = lipm_transition(dt, z)
+        for k, zk in enumerate(zmp_matrix(zmp_all)):
+            states[k + 1] = q @ states[k] + (np.eye(2) - q) @ zk
+        notes = tuple(f"support polygon falls back to the single-point front leg: {r}"
+                      for r in poly_a.describe())
+        return ZmpPlan(com_height=z, com_offset=com_h, t0=t0, dt=dt, n_half=n_half, mid=mid,
+                       polygons=polygons, samples=np.stack(samples),
+                       curves=(curves[0], curves[1]), zmp=zmp_all, states=states, speed=v,
+                       period=period, notes=notes)
+
+    def feet_horizontal(self, t: ArrayLike, amplitude: ArrayLike) -> NDArray[np.float64]:
+        """Kinematic paw targets minus the planned CoG sway, ``(N, 4, 3)`` [m]."""
+        t = np.asarray(t, float)
+        amp = np.broadcast_to(np.asarray(amplitude, float), t.shape)
+        feet = super().feet_horizontal(t, amp)
+        sway = self.plan.sway(t) * amp[:, None]
+        feet[..., :2] -= sway[:, None, :]
+        return feet
