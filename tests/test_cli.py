@@ -123,3 +123,38 @@ def test_video_without_gl_names_the_libraries(tmp_path, monkeypatch):
     msg = str(err.value)
     assert "egl: cannot open an offscreen context" in msg and "libegl1" in msg
     assert "osmesa" in msg and "libosmesa6" in msg
+
+
+def test_walk_zmp_planner_reports_cop_measures():
+    res = runner.invoke(app, ["walk", "--planner", "zmp", "--json", "--duration", "3"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert d["planner"] == "zmp" and d["gait"] == "zmp-trot" and d["fell"] is False
+    assert 0.0 <= d["cop_inside_fraction"] <= 1.0
+    assert isinstance(d["cop_margin_mm"], float)
+
+
+def test_plan_draws_a_figure(tmp_path):
+    out = tmp_path / "plan.png"
+    res = runner.invoke(app, ["plan", "--plot", str(out), "--duration", "2"])
+    assert res.exit_code == 0, res.output
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(out)
+    assert img.shape[0] > 500 and img.std() > 0.05
+    bad = runner.invoke(app, ["plan", "--plot", str(tmp_path / "plan.jpg")])
+    assert bad.exit_code == 2 and ".png" in bad.output
+
+
+def test_zmp_gait_file_errors_name_the_field(tmp_path):
+    p = tmp_path / "z.toml"
+    p.write_text("planner = 'zmp'\n[zmp]\ndegree = 4\nx_genes = [0.5, 0.5, 0.5]\n"
+                 "y_genes = [0.0, 0.0, 0.0]\n")
+    res = runner.invoke(app, ["walk", "--gait", str(p)])
+    assert res.exit_code == 2 and "zmp.degree = 4 needs at least 5 samples" in res.output
+    p.write_text("[zmp]\ny_genes = [0.0, 1.5, 0.0, 0.0, 0.0]\n")
+    res = runner.invoke(app, ["walk", "--gait", str(p)])
+    assert res.exit_code == 2 and "zmp.y_genes[1] = 1.5 is out of bounds" in res.output
+    p.write_text("planner = 'spline'\n")
+    res = runner.invoke(app, ["walk", "--gait", str(p)])
+    assert res.exit_code == 2 and "planner = 'spline' is unknown" in res.output

@@ -117,3 +117,13 @@ def test_infeasible_gait_is_refused_with_reason(robot):
 def test_gait_params_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         GaitParams().name = "x"
+
+
+def test_zmp_preset_roundtrips_through_toml(tmp_path):
+    from zmpgait.gait.presets import zmp_trot
+
+    g = zmp_trot()
+    p = tmp_path / "z.toml"
+    p.write_text(dump_gait(g))
+    back = load_gait(p)
+    assert back == g and back.planner == "zmp" and back.zmp.y_genes == (0.0,) * 5

@@ -98,6 +98,34 @@ def format_metrics(s: dict) -> str:
 
 
 @app.command()
+def plan(
+    plot: Annotated[Path, typer.Option(help="PNG file for the figure")],
+    preset: Annotated[str | None, typer.Option(help="gait preset (default: zmp-trot)")] = None,
+    gait: Annotated[Path | None, typer.Option(help="gait TOML file", dir_okay=False)] = None,
+    duration: Annotated[float, typer.Option(help="trial for the measured CoP [s]")] = 5.0,
+) -> None:
+    """Draw the ZMP plan of one gait cycle, with the measured CoP of a trial."""
+    from zmpgait.gait.zmp import ZmpTrot
+    from zmpgait.plots import plot_plan
+    from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
+    from zmpgait.walk import resolve_gait
+
+    with user_errors():
+        if plot.suffix.lower() != ".png":
+            raise ParameterError(f"--plot must name a .png file, got {str(plot)!r}")
+        g = resolve_gait(preset, gait, planner="zmp")
+        with Simulator(nthread=0) as sim:
+            planner = ZmpTrot(g, sim.robot)
+            trace = sim.run_one(planner, TrialConfig(duration=duration))
+        if isinstance(trace, TrialFailure):
+            raise InfeasibleGait(trace.reason)
+        for note in planner.plan.notes:
+            typer.echo(f"note: {note}", err=True)
+        plot_plan(planner, trace, plot, title=f"{g.name}:")
+    typer.echo(f"wrote {plot}")
+
+
+@app.command()
 def bench(
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     repeats: Annotated[int, typer.Option(min=1, help="rounds; medians are reported")] = 9,

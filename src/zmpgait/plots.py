@@ -81,3 +81,117 @@ def plot_walk(trace: Trace, metrics: Metrics, path: str | Path, title: str = "")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_plan(planner, trace: Trace | None, path: str | Path, title: str = "") -> Path:
+    """The ZMP plan of one gait cycle, with the measured CoP of a trial.
+
+    Panels: (a) ground plane, cycle frame: both support polygons, ZMP samples,
+    fitted curves, planned ZMP and CoG; the measured CoP placed relative to
+    the planned CoG; (b) lateral ZMP, CoG and measured CoP over the cycle;
+    (c) paw paths in the body frame, side view.
+
+    Args:
+        planner: a :class:`~zmpgait.gait.zmp.ZmpTrot`.
+        trace: a trial of that planner (or None for the plan alone).
+        path: PNG to write.
+    """
+    from zmpgait.zmp.measured import two_leg_stance
+
+    plan = planner.plan
+    g = planner.gait
+    period = plan.period
+    path = Path(path)
+    fig = plt.figure(figsize=(13, 9), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, height_ratios=[1.2, 1])
+    ax_g = fig.add_subplot(grid[0, :])
+    ax_y = fig.add_subplot(grid[1, 0])
+    ax_s = fig.add_subplot(grid[1, 1])
+    mm = 1e3
+    colours = ("C0", "C1")
+    names = ("LF+RH", "RF+LH")
+    t_cycle = plan.t0 + np.linspace(0.0, period, 400)
+    cog = plan.cog(t_cycle)[:, 0, :]
+
+    for w in range(2):
+        origin = plan.pair_origin(w)
+        poly = plan.polygons[w]
+        v = (poly.vertices + origin) * mm
+        ax_g.fill(v[:, 0], v[:, 1], color=colours[w], alpha=0.12)
+        ax_g.plot(*np.vstack([v, v[:1]]).T, color=colours[w], lw=1.2,
+                  label=f"support polygon {names[w]} (F0, F0', F3)")
+        s = (plan.samples[w] + origin) * mm
+        ax_g.plot(s[:, 0], s[:, 1], "o", color=colours[w], ms=6, mfc="white",
+                  label=f"ZMP samples {names[w]}")
+        xs = np.linspace(plan.samples[w][0, 0], plan.samples[w][-1, 0], 100)
+        ax_g.plot((xs + origin[0]) * mm, (plan.curves[w](xs) + origin[1]) * mm, ":",
+                  color=colours[w], lw=1.5, label=f"fitted ZMP curve (degree {g.zmp.degree})")
+    z = plan.zmp * mm
+    ax_g.step(z[:, 0], z[:, 1], where="mid", color="k", lw=1.2, label="planned ZMP")
+    ax_g.plot(cog[:, 0] * mm, cog[:, 1] * mm, color="C3", lw=2, label="planned CoG")
+
+    if trace is not None:
+        pair = two_leg_stance(trace)
+        steady = trace.t >= trace.walk_start + 1.0
+        gait_t = trace.t - trace.ramp_start
+        yaw = trace.yaw
+        rel = trace.cop - trace.com[:, :2]
+        c, s_ = np.cos(-yaw), np.sin(-yaw)
+        rel = np.column_stack([c * rel[:, 0] - s_ * rel[:, 1], s_ * rel[:, 0] + c * rel[:, 1]])
+        sel = steady & (pair >= 0) & np.isfinite(rel[:, 0])
+        tau = plan.t0 + np.mod(gait_t[sel] - plan.t0, period)
+        planned = plan.cog(tau)[:, 0, :]
+        pts = (rel[sel] + planned) * mm
+        ax_g.plot(pts[:, 0], pts[:, 1], ".", color="C2", ms=2.5, alpha=0.6,
+                  label="measured CoP (two-leg stance, relative to the CoG)")
+        order = np.argsort(tau)
+        ax_y.plot((tau[order] - plan.t0) * 1e3, pts[order, 1], ".", color="C2", ms=2.5,
+                  alpha=0.6, label="measured CoP")
+    allv = np.concatenate([(plan.polygons[w].vertices + plan.pair_origin(w)) * mm
+                           for w in range(2)])
+    pad = 10.0
+    ax_g.set_xlim(allv[:, 0].min() - pad, allv[:, 0].max() + pad)
+    ax_g.set_ylim(allv[:, 1].min() - pad, allv[:, 1].max() + pad)
+    ax_g.set_aspect("equal", adjustable="box")
+    ax_g.set_xlabel("x along the walk [mm] (cycle frame: nominal CoG at v·t)")
+    ax_g.set_ylabel("y [mm]")
+    ax_g.set_title("(a) one gait cycle in the ground plane")
+    ax_g.legend(loc="upper left", fontsize=8, bbox_to_anchor=(1.01, 1.0), frameon=False)
+
+    tc = (plan.t0 + plan.dt * (np.arange(2 * plan.n_half) + 0.5) - plan.t0) * 1e3
+    ax_y.step(tc, plan.zmp[:, 1] * mm, where="mid", color="k", lw=1.2, label="planned ZMP y")
+    ax_y.plot((t_cycle - plan.t0) * 1e3, cog[:, 1] * mm, color="C3", lw=2,
+              label="planned CoG y")
+    ax_y.axvline(0.5 * period * 1e3, color="0.5", lw=0.8, ls="--")
+    ax_y.set_xlabel("time in the cycle [ms] (dashed: support switches to RF+LH)")
+    ax_y.set_ylabel("lateral position [mm]")
+    ax_y.set_title(f"(b) lateral sway: CoG ±{plan.sway_amplitude * mm:.1f} mm")
+    ax_y.legend(loc="best", fontsize=8)
+
+    t_feet = np.linspace(0.0, period, 300)
+    from zmpgait.gait.kinematic import KinematicTrot, horizontal_to_body
+    from zmpgait.robot.ers7 import LEGS
+
+    zmp_feet = horizontal_to_body(planner.feet_horizontal(t_feet, np.ones_like(t_feet)),
+                                  planner.pose)
+    kin = KinematicTrot(g, planner.robot)
+    kin_feet = horizontal_to_body(kin.feet_horizontal(t_feet, np.ones_like(t_feet)), kin.pose)
+    for i, leg in enumerate(LEGS[:1] + LEGS[2:3]):
+        k = LEGS.index(leg)
+        col = "C2" if leg[1] == "f" else "C1"
+        ax_s.plot(zmp_feet[:, k, 0] * mm, zmp_feet[:, k, 2] * mm, color=col, lw=2,
+                  label=f"{leg.upper()} paw, ZMP gait" if i < 2 else None)
+        ax_s.plot(kin_feet[:, k, 0] * mm, kin_feet[:, k, 2] * mm, color=col, lw=1, ls="--",
+                  label=f"{leg.upper()} paw, kinematic")
+    ax_s.set_aspect("equal", adjustable="datalim")
+    ax_s.set_xlabel("x in the body frame [mm]")
+    ax_s.set_ylabel("z in the body frame [mm]")
+    ax_s.set_title("(c) paw-ball centre paths, side view, left legs\n"
+                   "(the planned sway is lateral, so x-z matches the kinematic gait)",
+                   fontsize=10)
+    ax_s.legend(loc="best", fontsize=8)
+    fig.suptitle(f"{title} ZMP plan: period {period:.3f} s, step {g.locus.step_length:.0f} mm, "
+                 f"CoG height {plan.com_height * mm:.0f} mm")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

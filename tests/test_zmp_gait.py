@@ -1,0 +1,121 @@
+"""The ZMP-planned trot: CoM model, plan invariants, paw paths, walking, CoP."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from zmpgait.gait.kinematic import KinematicTrot
+from zmpgait.gait.locus import leg_phase, stance_swing
+from zmpgait.gait.params import Timing
+from zmpgait.gait.presets import trot, zmp_trot
+from zmpgait.gait.zmp import ZmpTrot
+from zmpgait.metrics import measure
+from zmpgait.robot.com import body_com
+from zmpgait.sim.trial import TrialConfig
+from zmpgait.world import build_model
+from zmpgait.zmp.measured import cop_support
+from zmpgait.zmp.polygon import signed_margin
+
+
+def test_body_com_equals_mujoco_subtree_com(robot):
+    m = build_model(robot)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(4)
+    lo, hi = m.jnt_range[1:, 0], m.jnt_range[1:, 1]
+    for _ in range(20):
+        q = rng.uniform(lo, hi)
+        d.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]
+        d.qpos[7:] = q
+        mujoco.mj_forward(m, d)
+        np.testing.assert_allclose(body_com(robot, q), d.subtree_com[m.body("trunk").id],
+                                   atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def planner(robot):
+    return ZmpTrot(zmp_trot(), robot)
+
+
+def test_plan_is_periodic_and_mirrored(planner):
+    plan = planner.plan
+    g = planner.gait
+    t = np.linspace(0.0, 1.2, 301)
+    step = g.locus.step_length * 1e-3
+    a, b = plan.cog(t), plan.cog(t + g.timing.period)
+    np.testing.assert_allclose(b[:, 0, 0], a[:, 0, 0] + step, atol=1e-9)
+    np.testing.assert_allclose(b[:, :, 1], a[:, :, 1], atol=1e-9)
+    np.testing.assert_allclose(b[:, 1, 0], a[:, 1, 0], atol=1e-9)
+    # diagonal phase 0.5: after a half cycle the sway is mirrored in y
+    half = plan.sway(t + 0.5 * g.timing.period)
+    np.testing.assert_allclose(half[:, 1], -plan.sway(t)[:, 1], atol=1e-9)
+    # the CoG path is continuous in position and velocity (exact at any time)
+    tt = plan.t0 + plan.dt * np.arange(1, 2 * plan.n_half)
+    left, right = plan.cog(tt - 1e-9), plan.cog(tt + 1e-9)
+    np.testing.assert_allclose(left, right, atol=1e-6)
+
+
+def test_plan_zmp_lies_inside_its_support_polygon(planner):
+    plan = planner.plan
+    for w in range(2):
+        poly = plan.polygons[w]
+        assert not poly.degenerate
+        assert np.all(signed_margin(plan.samples[w], poly.vertices) >= -1e-12)
+        zmp = plan.zmp[w * plan.n_half:(w + 1) * plan.n_half] - plan.pair_origin(w)
+        # the fitted curve of points on an edge stays on it (a straight edge)
+        assert np.all(signed_margin(zmp, poly.vertices) >= -1e-6)
+
+
+def test_stance_paws_stay_put_in_the_world_and_paths_are_continuous(planner):
+    g = planner.gait
+    t = np.arange(0.0, 2 * g.timing.period, 0.0005)
+    amp = np.ones_like(t)
+    feet = planner.feet_horizontal(t, amp)
+    # world position of each paw = nominal CoG + sway + paw relative to the body
+    v = g.planned_speed * 1e-3
+    sway = planner.plan.sway(t)
+    world = feet[..., :2] + np.column_stack([v * t, np.zeros_like(t)])[:, None] + sway[:, None]
+    _, _, stance = stance_swing(leg_phase(t, g.timing), g.timing, g.locus, amp)
+    for leg in range(4):
+        on = stance[:, leg]
+        runs = np.split(np.flatnonzero(on), np.flatnonzero(np.diff(np.flatnonzero(on)) > 1) + 1)
+        for r in runs:
+            if r.size > 2:
+                assert np.ptp(world[r, leg], axis=0).max() < 1e-9
+    # no jumps: consecutive 0.5 ms samples move less than 0.5 mm
+    assert np.abs(np.diff(feet, axis=0)).max() < 5e-4
+    kin = KinematicTrot(g, planner.robot).feet_horizontal(t, amp)
+    assert np.abs(np.diff(kin, axis=0)).max() < 5e-4
+
+
+def test_zmp_gait_walks_like_the_kinematic_one(sim):
+    cfg = TrialConfig(duration=10.0)
+    k, z = trot(), zmp_trot()
+    assert z.locus == k.locus  # the same step command
+    mk = measure(sim.run_one(KinematicTrot(k, sim.robot), cfg), k.timing.period)
+    mz = measure(sim.run_one(ZmpTrot(z, sim.robot), cfg), z.timing.period)
+    assert not mz.fell and mz.fitness.valid
+    assert abs(mz.speed_mm_s - mk.speed_mm_s) < 0.1 * mk.speed_mm_s
+    for m in (mk, mz):
+        assert 0.0 <= m.cop_inside_fraction <= 1.0
+        assert np.isfinite(m.cop_margin_mm) and m.two_leg_stance_s > 1.0
+
+
+def test_standing_cop_is_under_the_com(sim):
+    class Stand(KinematicTrot):
+        def joint_targets(self, t, amplitude):
+            return super().joint_targets(t, np.zeros_like(amplitude))
+
+    tr = sim.run_one(Stand(trot(), sim.robot), TrialConfig(settle=2.0, ramp=0.0, duration=1.0))
+    late = tr.t > 1.0
+    np.testing.assert_allclose(tr.cop[late], tr.com[late, :2], atol=0.002)
+    # and the standing CoP is inside the four-paw support, not on a pair's polygon
+    assert cop_support(tr, sim.robot).frames == 0
+
+
+def test_other_diagonal_phase_still_periodic(robot):
+    g = dataclasses.replace(zmp_trot(), timing=Timing(diagonal_phase=0.45))
+    plan = ZmpTrot(g, robot).plan
+    t = np.linspace(0.0, 0.8, 101)
+    np.testing.assert_allclose(plan.sway(t + g.timing.period), plan.sway(t), atol=1e-9)
