@@ -132,3 +132,125 @@ def format_bench(r: BenchResult) -> str:
     lines.append(f"targets: single/bare >= 0.90 ({'met' if r.single_vs_bare >= 0.9 else 'MISSED'})"
                  f", batch/single >= 1.80 ({'met' if r.batch_vs_single >= 1.8 else 'MISSED'})")
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class EvolveBenchResult:
+    """Population-evaluation throughput against bare mj_step loops on all cores."""
+
+    trials: int
+    steps_per_trial: int
+    threads: int
+    repeats: int
+    trials_per_s: float
+    eval_steps_per_s: float
+    bare_steps_per_s: float
+    eval_vs_bare: float
+
+    @property
+    def seconds_per_1000_trials(self) -> float:
+        return 1000.0 / self.trials_per_s
+
+    def as_dict(self) -> dict[str, float | int]:
+        return {"trials": self.trials, "steps_per_trial": self.steps_per_trial,
+                "threads": self.threads, "repeats": self.repeats,
+                "trials_per_s": self.trials_per_s,
+                "seconds_per_1000_trials": self.seconds_per_1000_trials,
+                "eval_steps_per_s": self.eval_steps_per_s,
+                "bare_steps_per_s": self.bare_steps_per_s, "eval_vs_bare": self.eval_vs_bare}
+
+
+def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | None = None,
+                     trials: int | None = None) -> EvolveBenchResult:
+    """Time one GA population's evaluation against the bare loop, side by side.
+
+    - evaluation: ``trials`` ten-second trials of slightly perturbed ZMP gaits
+      (all of which walk) through the ``threaded`` evaluator, as ``zmpgait
+      evolve`` runs them: decoding, ZMP planning, IK, rollout, metrics;
+    - bare: the same number of trials' steps as ``threads`` Python threads of
+      ``mj_step`` loops (the binding releases the GIL), nothing recorded.
+
+    The ratio is the median of per-round ratios.
+    """
+    import threading
+
+    import numpy as np
+
+    from zmpgait.evolve.config import EvolveConfig
+    from zmpgait.evolve.evaluate import make_evaluator
+    from zmpgait.evolve.genome import Genome
+    from zmpgait.gait.presets import zmp_trot
+    from zmpgait.gait.zmp import ZmpTrot
+
+    threads = threads or os.cpu_count() or 1
+    trials = trials or 16 * threads
+    cfg = TrialConfig(duration=duration)
+    genome = Genome.preset("zmp", zmp_trot(), free=["posture.fore_y", "posture.hind_y"])
+    rng = np.random.default_rng(0)
+    x0 = genome.encode(genome.seed)
+    gaits = [genome.decode(x0 + rng.uniform(-1.0, 1.0, x0.size)) for _ in range(trials)]
+    seeds = list(range(trials))
+    evaluator = make_evaluator("threaded", cfg, EvolveConfig().metrics, threads)
+    with Simulator(nthread=0) as single:
+        planner = ZmpTrot(zmp_trot(), single.robot)
+        ctrl = single.controls(planner, cfg)
+        x_start = single.initial_state(planner, ctrl[0])
+        m, n_sub = single.model, single.n_sub
+    steps = ctrl.shape[0] * n_sub
+    per_thread = [trials // threads + (1 if k < trials % threads else 0) for k in range(threads)]
+
+    def bare_worker(n: int) -> None:
+        d = mujoco.MjData(m)
+        for _ in range(n):
+            mujoco.mj_setState(m, d, x_start, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            for u in ctrl:
+                d.ctrl[:] = u
+                mujoco.mj_step(m, d, n_sub)
+
+    def bare() -> float:
+        workers = [threading.Thread(target=bare_worker, args=(n,)) for n in per_thread]
+        t0 = time.perf_counter()
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join()
+        return trials * steps / (time.perf_counter() - t0)
+
+    def evaluate() -> tuple[float, float]:
+        t0 = time.perf_counter()
+        out = evaluator.evaluate(gaits, seeds)
+        wall = time.perf_counter() - t0
+        if not all(e.valid for e in out):
+            raise RuntimeError("benchmark gaits must all walk")
+        return trials / wall, trials * steps / wall
+
+    try:
+        evaluate(), bare()  # warm-up
+        rows = []
+        for _ in range(repeats):
+            tps, esps = evaluate()
+            rows.append((tps, esps, bare()))
+    finally:
+        evaluator.close()
+    return EvolveBenchResult(
+        trials=trials, steps_per_trial=steps, threads=threads, repeats=repeats,
+        trials_per_s=statistics.median(r[0] for r in rows),
+        eval_steps_per_s=statistics.median(r[1] for r in rows),
+        bare_steps_per_s=statistics.median(r[2] for r in rows),
+        eval_vs_bare=statistics.median(r[1] / r[2] for r in rows),
+    )
+
+
+def format_evolve_bench(r: EvolveBenchResult) -> str:
+    """Readable table of an :class:`EvolveBenchResult`."""
+    met = "met" if r.seconds_per_1000_trials < 90 else "MISSED"
+    met2 = "met" if r.eval_vs_bare >= 0.9 else "MISSED"
+    return "\n".join([
+        f"population of {r.trials} trials x {r.steps_per_trial} steps on {r.threads} threads, "
+        f"medians of {r.repeats} rounds",
+        f"{'evaluation (threaded evaluator)':34s}{r.eval_steps_per_s:12,.0f} steps/s"
+        f"  {r.trials_per_s:6.1f} trials/s",
+        f"{'bare mj_step loops, all cores':34s}{r.bare_steps_per_s:12,.0f} steps/s",
+        f"{'1000 trials take':34s}{r.seconds_per_1000_trials:12.1f} s  (target < 90 s: {met})",
+        f"{'evaluation / bare':34s}{r.eval_vs_bare:12.2f}    (target >= 0.90: {met2})",
+    ])

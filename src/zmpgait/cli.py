@@ -27,11 +27,12 @@ app = typer.Typer(
 @contextlib.contextmanager
 def user_errors() -> Iterator[None]:
     """Print a known user error as one line and exit 2, without traceback."""
+    from zmpgait.evolve.ga import GAError
     from zmpgait.render.video import VideoError
 
     try:
         yield
-    except (ParameterError, InfeasibleGait, VideoError, ValueError) as exc:
+    except (ParameterError, InfeasibleGait, VideoError, GAError, ValueError) as exc:
         typer.echo(f"zmpgait: error: {exc}", err=True)
         raise typer.Exit(2) from None
 
@@ -126,18 +127,134 @@ def plan(
 
 
 @app.command()
+def evolve(
+    genome: Annotated[str | None, typer.Option(help="zmp (all genes) or kinematic")] = None,
+    population: Annotated[int | None, typer.Option(help="population size M")] = None,
+    generations: Annotated[int | None, typer.Option(help="generation limit")] = None,
+    seed: Annotated[int | None, typer.Option(help="seed of the GA and the trials")] = None,
+    config: Annotated[Path | None, typer.Option(help="evolution config TOML",
+                                                dir_okay=False)] = None,
+    out: Annotated[Path, typer.Option(help="run folder")] = Path("runs/evolve"),
+    resume: Annotated[Path | None, typer.Option(help="continue the run in this folder")] = None,
+    force: Annotated[bool, typer.Option(help="start over in an existing run folder")] = False,
+    video: Annotated[Path | None, typer.Option(help="render the best gait to FILE.mp4")] = None,
+    progress: Annotated[bool, typer.Option(help="show the live progress bar")] = True,
+) -> None:
+    """Evolve a gait with the paper's elitist GA; write the run folder."""
+    from zmpgait.evolve.config import EvolveConfig, load_config
+    from zmpgait.evolve.run import Evolution
+
+    with user_errors():
+        if video is not None and video.suffix.lower() != ".mp4":
+            raise ParameterError(f"--video must name an .mp4 file, got {str(video)!r}")
+        if resume is not None:
+            if any(v is not None for v in (genome, population, generations, seed, config)):
+                raise ParameterError("--resume continues a run with its own config; "
+                                     "give no --genome/--population/--generations/--seed/"
+                                     "--config with it")
+            evo = Evolution.resume(resume)
+        else:
+            cfg = load_config(config) if config is not None else EvolveConfig()
+            cfg = cfg.with_overrides(genome=genome, population=population,
+                                     generations=generations, seed=seed)
+            evo = Evolution(cfg, out, force=force)
+        bar = _ProgressBar(evo.cfg.ga.generations, evo.ga.generation, enabled=progress)
+        try:
+            summary = evo.run(progress=bar.update)
+        except KeyboardInterrupt:
+            bar.close()
+            typer.echo(f"\ninterrupted after generation {evo.ga.generation}: {evo.out} keeps "
+                       f"every completed generation; continue with: zmpgait evolve --resume "
+                       f"{evo.out}", err=True)
+            raise typer.Exit(130) from None
+        bar.close()
+        if video is not None:
+            from zmpgait.gait.io import load_gait
+            from zmpgait.walk import run_walk, write_video
+
+            write_video(run_walk(load_gait(evo.out / "best_gait.toml")), video)
+    typer.echo(format_summary(summary, evo.out))
+
+
+class _ProgressBar:
+    """tqdm bar over generations: best, median, mean, trials/s; tqdm gives time left."""
+
+    def __init__(self, total: int, initial: int, enabled: bool) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, initial=initial, disable=not enabled, unit="gen",
+                        desc="evolving", dynamic_ncols=True)
+
+    def update(self, p) -> None:
+        self.bar.n = p.generation
+        self.bar.set_postfix(best=f"{p.best:.1f}", median=f"{p.median:.1f}",
+                             mean=f"{p.mean:.1f}", trials_s=f"{p.trials_per_s:.1f}")
+        self.bar.refresh()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def format_summary(s: dict, out: Path) -> str:
+    """Readable end-of-run report."""
+    def num(v, fmt=".1f"):
+        return "n/a" if v is None else format(v, fmt)
+
+    lines = [
+        f"{'genome':26s} {s['genome']} (seed gait {s['seed_gait']})",
+        f"{'generations, trials':26s} {s['generations']}, {s['trials']} "
+        f"({s['trials_per_s']:.1f} trials/s, {s['wall_s']:.1f} s)",
+        f"{'seed gait':26s} fitness {num(s['seed_fitness'])}, "
+        f"{num(s['seed_speed_mm_s'])} mm/s",
+        f"{'best gait':26s} fitness {num(s['best_fitness'])}, "
+        f"{num(s['best_speed_mm_s'])} mm/s",
+    ]
+    m = s.get("best_metrics") or {}
+    if m:
+        lines.append(f"{'best: δ, σ, μ':26s} {num(m.get('direction_deviation_deg'), '.2f')} deg, "
+                     f"{num(m.get('accel_change'))} m/s³, {num(m.get('frame_loss'))} %")
+    lines.append(f"wrote {out}/best_gait.toml, summary.json, learning_curve.png, "
+                 "individuals.jsonl, generations.jsonl")
+    return "\n".join(lines)
+
+
+@app.command("plot")
+def plot_run(
+    run_dir: Annotated[Path, typer.Argument(help="an evolution run folder")],
+    out: Annotated[Path | None, typer.Option(help="PNG (default RUN_DIR/learning_curve.png)")]
+    = None,
+) -> None:
+    """Redraw a run's learning curve from its files."""
+    from zmpgait.plots import plot_learning_curve
+
+    with user_errors():
+        path = plot_learning_curve(run_dir, out or run_dir / "learning_curve.png")
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
 def bench(
+    evolve_bench: Annotated[bool, typer.Option(
+        "--evolve", help="time a GA population's evaluation instead")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     repeats: Annotated[int, typer.Option(min=1, help="rounds; medians are reported")] = 9,
     duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
     threads: Annotated[int | None, typer.Option(help="batch threads (default: all cores)")] = None,
 ) -> None:
-    """Time a bare mj_step loop, one trial, and a batch of trials, side by side."""
-    from zmpgait.bench import format_bench, run_bench
+    """Time a bare mj_step loop, one trial, and a batch of trials, side by side.
+
+    With --evolve: a GA population's evaluation against bare loops on all cores.
+    """
+    from zmpgait import bench as b
 
     with user_errors():
-        r = run_bench(duration=duration, repeats=repeats, threads=threads)
-    typer.echo(json.dumps(r.as_dict()) if json_out else format_bench(r))
+        if evolve_bench:
+            r = b.run_evolve_bench(duration=duration, repeats=repeats, threads=threads)
+            text = b.format_evolve_bench(r)
+        else:
+            r = b.run_bench(duration=duration, repeats=repeats, threads=threads)
+            text = b.format_bench(r)
+    typer.echo(json.dumps(r.as_dict()) if json_out else text)
 
 
 @app.command()

@@ -32,7 +32,7 @@ import numpy as np
 
 from zmpgait.robot.ers7 import RobotDescription, ers7
 from zmpgait.sim.trace import Trace
-from zmpgait.zmp.measured import cop_support
+from zmpgait.zmp.measured import CopSupport, cop_support
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,8 @@ class MetricsConfig:
         blur_threshold: head angular speed above which a camera frame is lost [rad/s].
         fall_height: body-origin height below which the robot has fallen [m].
         fall_tilt_deg: body tilt from upright beyond which it has fallen [deg].
+        cop_support: measure the CoP against the support polygon (not part of
+            the fitness; off saves ~4 ms per trial).
         weights: fitness weights.
     """
 
@@ -64,6 +66,7 @@ class MetricsConfig:
     blur_threshold: float = 0.72
     fall_height: float = 0.06
     fall_tilt_deg: float = 60.0
+    cop_support: bool = True
     weights: FitnessWeights = field(default_factory=FitnessWeights)
 
 
@@ -123,6 +126,7 @@ class Metrics:
     fitness: Fitness
 
     def as_dict(self) -> dict[str, object]:
+        """Plain dict; values that were not measured (NaN) are None."""
         out: dict[str, object] = {
             "speed_mm_s": self.speed_mm_s,
             "direction_deviation_deg": self.direction_deviation_deg,
@@ -145,7 +149,8 @@ class Metrics:
                 for k, t in self.fitness.terms.items()
             },
         }
-        return out
+        return {k: None if isinstance(v, float) and math.isnan(v) else v
+                for k, v in out.items()}
 
 
 def fall_time(trace: Trace, cfg: MetricsConfig) -> float | None:
@@ -218,7 +223,8 @@ def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None,
     dev = direction_deviation(trace, start, period)
     sig = accel_change(trace, start)
     mu = frame_loss(trace, start, cfg.blur_threshold)
-    cop = cop_support(trace, robot or ers7(), start)
+    cop = (cop_support(trace, robot or ers7(), start) if cfg.cop_support
+           else CopSupport(math.nan, math.nan, math.nan, 0))
     w = cfg.weights
     terms = {
         "speed": Term(v, "mm/s", w.speed, +1.0),

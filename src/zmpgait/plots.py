@@ -195,3 +195,44 @@ def plot_plan(planner, trace: Trace | None, path: str | Path, title: str = "") -
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_learning_curve(run_dir: str | Path, path: str | Path) -> Path:
+    """Fig. 4 of the paper from a run folder's ``generations.jsonl``.
+
+    Best, median and mean fitness of the population per generation (mean and
+    median over the individuals that walked), and the best individual's
+    speed on a second axis.
+    """
+    import json
+
+    from zmpgait.evolve.run import read_generations
+
+    run_dir = Path(run_dir)
+    rows = read_generations(run_dir)
+    path = Path(path)
+    summary_path = run_dir / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    fig, ax = plt.subplots(figsize=(8, 4.8), constrained_layout=True)
+    if rows:
+        g = np.array([r["generation"] for r in rows])
+        for key, style, label in (("best", "-o", "best"), ("median", "-s", "median"),
+                                  ("mean", "--", "mean (of those that walked)")):
+            ax.plot(g, [r[key] for r in rows], style, ms=3.5, lw=1.5, label=label)
+        seed_f = summary.get("seed_fitness")
+        if seed_f is not None:
+            ax.axhline(seed_f, color="0.5", lw=0.8, ls=":", label=f"seed gait ({seed_f:.0f})")
+        ax2 = ax.twinx()
+        speed = [r.get("best_speed_mm_s") for r in rows]
+        ax2.plot(g, [np.nan if s is None else s for s in speed], color="C3", lw=1, alpha=0.7)
+        ax2.set_ylabel("best individual's speed [mm/s]", color="C3")
+        ax2.tick_params(axis="y", colors="C3")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness  v − δ − σ − μ")
+    ax.legend(loc="lower right", fontsize=8)
+    genome = summary.get("genome", "")
+    trials = rows[-1]["trials"] if rows else 0
+    ax.set_title(f"learning curve: {genome} genome, {trials} trials")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from zmpgait.gait.params import GaitParams, Locus, ParameterError, Posture, Timing, ZmpParams
+from zmpgait.tomlio import dumps
 
 _GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus, "zmp": ZmpParams}
 
@@ -72,9 +73,4 @@ def load_gait(path: str | Path, base: GaitParams | None = None) -> GaitParams:
 
 def dump_gait(gait: GaitParams) -> str:
     """TOML text of a gait, loadable by :func:`load_gait`."""
-    d = gait.to_dict()
-    lines = [f'name = "{d["name"]}"', f'planner = "{d["planner"]}"']
-    for section in GaitParams.GROUPS:
-        lines += ["", f"[{section}]"]
-        lines += [f"{k} = {v!r}" for k, v in d[section].items()]
-    return "\n".join(lines) + "\n"
+    return dumps(gait.to_dict())

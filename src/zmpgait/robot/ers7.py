@@ -217,18 +217,23 @@ TRUNK = TrunkModel(
     accelerometer=(0.0, 0.0, -20 * MM),
 )
 
-# Servo calibration [cal]. ERS-7 servos have no published torque or gains.
-# Static support needs ~0.3-0.6 N·m per joint (ERS7.md). The gains were chosen
-# so that (a) the standing pose holds its height within 5 mm
-# (tests/test_model.py), (b) the default trot follows its 8 ms targets with a
-# lag well under one frame-cycle and walks 200-450 mm/s on the default carpet,
-# (c) the simulation is stable at the 2 ms timestep with the implicitfast
-# integrator. The values below are the result; see docs/calibration.md.
+# Servo calibration [cal]. ERS-7 servos have no published torque, gains or
+# speed; Sony recommends at most 4.87 rad/s (J1) and 5.28 rad/s (J2, J3).
+# The servo is a geared DC motor under a position loop: the actuator's torque
+# is kp * error clipped to +-torque_limit (the stall torque), and the joint
+# damping is the motor's back-EMF, torque_limit / no-load speed, so that the
+# available torque falls linearly to zero at the no-load speed: 1.5 N·m over
+# 10 rad/s (about twice Sony's recommended speed) gives 0.15 N·m·s/rad. A gait
+# that asks for faster joints than that simply lags. Chosen with
+# `python -m zmpgait.calibration` (docs/calibration.md) so that (a) the
+# standing pose holds its height within 5 mm (tests/test_model.py), (b) the
+# default trot walks 200-450 mm/s straight on the default carpet, (c) the
+# simulation is stable at the 2 ms step with implicitfast integration.
 SERVO = ServoModel(
-    kp=6.0,  # [N·m/rad]
-    damping=0.06,  # [N·m·s/rad]
+    kp=8.0,  # [N·m/rad]
+    damping=0.15,  # [N·m·s/rad] = torque_limit / 10 rad/s no-load speed
     armature=3e-4,  # [kg·m²] geared micro-servo rotor, order of magnitude
-    torque_limit=1.5,  # [N·m], ~3x the static need
+    torque_limit=1.5,  # [N·m] stall torque, ~3x the static need (0.3-0.6 N·m)
     frictionloss=0.005,  # [N·m]
 )
 

@@ -178,11 +178,12 @@ def body_fk(robot: RobotDescription, q: ArrayLike) -> NDArray[np.float64]:
         Shape ``(..., 4, 3)``, legs in :data:`~zmpgait.robot.ers7.LEGS` order.
     """
     q = np.asarray(q, float).reshape(*np.shape(q)[:-1], 4, 3)
-    out = [
-        hip_position(robot, leg) + _mirror(leg_fk(robot.leg(leg), q[..., i, :]), leg_side(leg))
-        for i, leg in enumerate(LEGS)
-    ]
-    return np.stack(out, axis=-2)
+    k, d, s1, s3, _, _ = _leg_arrays([robot.leg(leg) for leg in LEGS])
+    mirror = np.array([[1.0, leg_side(leg), 1.0] for leg in LEGS])
+    hips = np.stack([hip_position(robot, leg) for leg in LEGS])
+    lower = rot_y(-s3 * q[..., 2], np.broadcast_to(d, q.shape))
+    paw = rot_y(-s1 * q[..., 0], rot_x(q[..., 1], k + lower))
+    return hips + paw * mirror
 
 
 def body_ik(robot: RobotDescription, feet: ArrayLike) -> IKResult:

@@ -11,6 +11,25 @@ from numpy.typing import NDArray
 from zmpgait.robot.ers7 import LEGS
 
 
+def body_to_world(pos: NDArray, quat: NDArray, points: NDArray) -> NDArray:
+    """Body-frame points to the world, pose per sample.
+
+    Args:
+        pos: ``(n, 3)`` body origins; quat: ``(n, 4)`` orientations (w, x, y, z).
+        points: ``(n, ..., 3)``.
+    """
+    w, x, y, z = quat.T
+    rot = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+    extra = points.ndim - 2
+    rot = rot.reshape(rot.shape[:1] + (1,) * extra + (3, 3))
+    pos = pos.reshape(pos.shape[:1] + (1,) * extra + (3,))
+    return np.einsum("...ij,...j->...i", rot, points) + pos
+
+
 @dataclass(frozen=True)
 class SensorLayout:
     """Column slices of each named sensor in ``mjData.sensordata``."""
@@ -95,16 +114,7 @@ class Trace:
 
     def body_to_world(self, points: NDArray) -> NDArray:
         """Points in the body frame at each frame, ``(n, ..., 3)``, to the world."""
-        w, x, y, z = self.trunk_quat.T
-        rot = np.stack([
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ], -2)
-        extra = points.ndim - 2
-        rot = rot.reshape(rot.shape[:1] + (1,) * extra + (3, 3))
-        pos = self.trunk_pos.reshape(self.trunk_pos.shape[:1] + (1,) * extra + (3,))
-        return np.einsum("...ij,...j->...i", rot, points) + pos
+        return body_to_world(self.trunk_pos, self.trunk_quat, points)
 
     @property
     def up_z(self) -> NDArray:

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 from numpy.typing import NDArray
 
-from zmpgait.gait.kinematic import BodyPose, InfeasibleGait
+from zmpgait.gait.kinematic import BodyPose
 from zmpgait.robot.ers7 import RobotDescription, ers7
 from zmpgait.sim.trace import SensorLayout, Trace
 from zmpgait.world import World, build_model, carpet
@@ -175,52 +175,71 @@ class Simulator:
         return state
 
     # -- running ------------------------------------------------------------
-    def run(self, planners: Sequence[Planner], cfg: TrialConfig) -> list[Trace | TrialFailure]:
+    def run(self, planners: Sequence[Planner | Callable[[], Planner]], cfg: TrialConfig,
+            seeds: Sequence[int] | None = None,
+            post: Callable[[int, Trace], Any] | None = None) -> list[Any]:
         """Run one trial per planner; results in the same order.
+
+        Args:
+            planners: planners, or functions that make one (called just before
+                their chunk, so that planning overlaps the previous chunk's
+                rollout); a ValueError from such a function becomes a
+                :class:`TrialFailure`.
+            cfg: the trial.
+            seeds: one per planner, replacing ``cfg.seed`` trial by trial.
+            post: applied to each finished trace as ``post(index, trace)``,
+                also overlapping the next chunk's rollout; its result is what
+                the list holds.
 
         Trials go in chunks of ``self.chunk``; while one chunk rolls out, the
         next one's controls are computed and the previous one's traces taken.
         """
-        results: list[Trace | TrialFailure | None] = [None] * len(planners)
+        results: list[Any] = [None] * len(planners)
         running: tuple[Future, list, NDArray, NDArray] | None = None
         for n, start in enumerate(range(0, len(planners), self.chunk)):
             batch = []
             for i in range(start, min(start + self.chunk, len(planners))):
                 try:
-                    ctrl = self.controls(planners[i], cfg)
-                except InfeasibleGait as exc:
+                    planner = planners[i]
+                    if callable(planner) and not hasattr(planner, "joint_targets"):
+                        planner = planner()
+                    ctrl = self.controls(planner, cfg)
+                except ValueError as exc:  # InfeasibleGait, or a planner that cannot plan
                     results[i] = TrialFailure(f"infeasible: {exc}")
                     continue
-                batch.append((i, ctrl, self.initial_state(planners[i], ctrl[0])))
+                seed = cfg.seed if seeds is None else int(seeds[i])
+                batch.append((i, ctrl, self.initial_state(planner, ctrl[0]), seed))
             if not batch:
                 continue
             nstep = batch[0][1].shape[0] * self.n_sub
             ctrl, state, sensordata = self._buffers_for(n % 2, len(batch), nstep)
-            for k, (_, c, _) in enumerate(batch):
+            for k, (_, c, _, _) in enumerate(batch):
                 ctrl[k].reshape(c.shape[0], self.n_sub, -1)[:] = c[:, None, :]
-            x0 = np.stack([x for _, _, x in batch])
+            x0 = np.stack([x for _, _, x, _ in batch])
             if running is not None:
                 running[0].result()
             future = self._runner.submit(self._pool.rollout, self.model, self._datas, x0, ctrl,
                                          state=state, sensordata=sensordata)
             if running is not None:
-                self._collect(running, cfg, results)
+                self._collect(running, cfg, results, post)
             running = (future, batch, state, sensordata)
         if running is not None:
             running[0].result()
-            self._collect(running, cfg, results)
-        return results  # type: ignore[return-value]
+            self._collect(running, cfg, results, post)
+        return results
 
     def _collect(self, done: tuple[Future, list, NDArray, NDArray], cfg: TrialConfig,
-                 results: list) -> None:
+                 results: list, post: Callable[[int, Trace], Any] | None) -> None:
         _, batch, state, sensordata = done
-        for k, (i, frame_ctrl, _) in enumerate(batch):
-            results[i] = self._trace(state[k], sensordata[k], frame_ctrl, cfg)
+        for k, (i, frame_ctrl, _, seed) in enumerate(batch):
+            trace = self._trace(state[k], sensordata[k], frame_ctrl, cfg, seed)
+            results[i] = trace if post is None else post(i, trace)
 
     def run_one(self, planner: Planner, cfg: TrialConfig) -> Trace | TrialFailure:
         return self.run([planner], cfg)[0]
 
-    def _trace(self, state: NDArray, sens: NDArray, ctrl: NDArray, cfg: TrialConfig) -> Trace:
+    def _trace(self, state: NDArray, sens: NDArray, ctrl: NDArray, cfg: TrialConfig,
+               seed: int) -> Trace:
         n_sub, dt = self.n_sub, self.model.opt.timestep
         frame_end = np.arange(ctrl.shape[0]) * n_sub + n_sub - 1
         time = state[:, 0]
@@ -240,7 +259,7 @@ class Simulator:
         yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
         cam = np.column_stack([pos[:, 0], pos[:, 1], yaw])
         if cfg.camera_noise_mm > 0 or cfg.camera_noise_deg > 0:
-            rng = np.random.default_rng(cfg.seed)
+            rng = np.random.default_rng(seed)
             noise_xy, noise_yaw = cfg.camera_noise_mm * 1e-3, math.radians(cfg.camera_noise_deg)
             scale = np.array([noise_xy, noise_xy, noise_yaw])
             cam = cam + rng.normal(size=cam.shape) * scale

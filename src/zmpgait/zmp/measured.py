@@ -18,10 +18,11 @@ from numpy.typing import NDArray
 
 from zmpgait.robot.ers7 import LEGS, RobotDescription, leg_side
 from zmpgait.robot.kinematics import body_fk, hip_position, knee_fk
-from zmpgait.sim.trace import Trace
+from zmpgait.sim.trace import Trace, body_to_world
 from zmpgait.zmp.polygon import SupportPolygon, signed_margin, support_polygon
 
 PAIR_LEGS = ((LEGS.index("lf"), LEGS.index("rh")), (LEGS.index("rf"), LEGS.index("lh")))
+"""Leg indices (front, rear) of the diagonal pairs LF+RH and RF+LH."""
 
 
 def leg_reach(robot: RobotDescription, leg: str) -> float:
@@ -31,40 +32,35 @@ def leg_reach(robot: RobotDescription, leg: str) -> float:
                  + robot.contact.paw_radius)
 
 
-def planned_polygons(trace: Trace, robot: RobotDescription, frames: NDArray | None = None,
-                     actual: bool = False) -> tuple[SupportPolygon, SupportPolygon]:
-    """World-frame support polygons of pairs LF+RH and RF+LH per frame.
+def stance_polygons(trace: Trace, robot: RobotDescription, frames: NDArray, pair: NDArray,
+                    actual: bool = False) -> SupportPolygon:
+    """World-frame support polygon of the stance pair of each selected frame.
 
     Args:
+        frames: frame indices.
+        pair: the stance pair per frame: 0 = LF+RH, 1 = RF+LH.
         actual: build them from the measured joint angles instead of the
             planned targets.
     """
-    idx = np.arange(trace.t.size) if frames is None else np.asarray(frames)
+    idx = np.asarray(frames)
+    pair = np.asarray(pair)
     q = trace.qpos[idx, 7:] if actual else trace.ctrl[idx]
     paws = body_fk(robot, q)
-    sub = _Sub(trace, idx)
-    paws_w = sub.body_to_world(paws)
-    out = []
-    for front, rear in PAIR_LEGS:
-        leg = LEGS[front]
+    rows = np.arange(idx.size)
+    front = np.array([f for f, _ in PAIR_LEGS])[pair]
+    rear = np.array([r for _, r in PAIR_LEGS])[pair]
+    knees = []
+    for f, _ in PAIR_LEGS:
+        leg = LEGS[f]
         mirror = np.array([1.0, leg_side(leg), 1.0])
-        knee_b = hip_position(robot, leg) + knee_fk(robot.leg(leg),
-                                                    q[:, 3 * front:3 * front + 3]) * mirror
-        shoulder_b = np.broadcast_to(hip_position(robot, leg), knee_b.shape)
-        out.append(support_polygon(sub.body_to_world(shoulder_b), sub.body_to_world(knee_b),
-                                   paws_w[:, front], paws_w[:, rear],
-                                   reach=leg_reach(robot, leg), ground_z=0.0))
-    return out[0], out[1]
-
-
-class _Sub:
-    """The pose part of a trace at selected frames (for body_to_world)."""
-
-    def __init__(self, trace: Trace, idx: NDArray) -> None:
-        self.trunk_pos = trace.trunk_pos[idx]
-        self.trunk_quat = trace.trunk_quat[idx]
-
-    body_to_world = Trace.body_to_world
+        knees.append(hip_position(robot, leg)
+                     + knee_fk(robot.leg(leg), q[:, 3 * f:3 * f + 3]) * mirror)
+    knee = np.where((pair == 0)[:, None], knees[0], knees[1])
+    hips = np.stack([hip_position(robot, LEGS[f]) for f, _ in PAIR_LEGS])
+    points = np.stack([hips[pair], knee, paws[rows, front], paws[rows, rear]], axis=1)
+    w = body_to_world(trace.trunk_pos[idx], trace.trunk_quat[idx], points)
+    return support_polygon(w[:, 0], w[:, 1], w[:, 2], w[:, 3],
+                           reach=leg_reach(robot, "lf"), ground_z=0.0)
 
 
 @dataclass(frozen=True)
@@ -103,10 +99,8 @@ def cop_support(trace: Trace, robot: RobotDescription, start: float = 0.0) -> Co
     idx = np.flatnonzero((pair >= 0) & (trace.t >= start) & np.isfinite(trace.cop[:, 0]))
     if idx.size == 0:
         return CopSupport(float("nan"), float("nan"), float("nan"), 0)
-    margins = []
-    for actual in (False, True):
-        polys = planned_polygons(trace, robot, idx, actual=actual)
-        verts = np.where((pair[idx] == 0)[:, None, None], polys[0].vertices, polys[1].vertices)
-        margins.append(signed_margin(trace.cop[idx], verts))
+    margins = [signed_margin(trace.cop[idx],
+                             stance_polygons(trace, robot, idx, pair[idx], actual).vertices)
+               for actual in (False, True)]
     return CopSupport(float(np.mean(margins[0] >= 0)), float(1e3 * np.mean(margins[0])),
                       float(1e3 * np.mean(margins[1])), int(idx.size))

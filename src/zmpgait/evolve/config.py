@@ -1,0 +1,135 @@
+"""Evolution configuration: one frozen dataclass per TOML table, strictly read.
+
+    [run]      genome, preset, free, seed, evaluator, threads
+    [ga]       population, generations, ... (see :class:`~zmpgait.evolve.ga.GAConfig`)
+    [trial]    duration, settle, ramp, camera noise (see :class:`TrialConfig`)
+    [metrics]  skip, blur_threshold, fall_height, fall_tilt_deg
+    [weights]  speed, direction, accel_change, frame_loss
+
+A missing key takes its default; an unknown table or key, or a bad value, is
+refused with a message naming ``table.key``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from zmpgait.evolve.evaluate import EVALUATORS
+from zmpgait.evolve.ga import GAConfig
+from zmpgait.evolve.genome import GENOME_PRESETS
+from zmpgait.gait.params import ParameterError
+from zmpgait.metrics import FitnessWeights, MetricsConfig
+from zmpgait.sim.trial import TrialConfig
+from zmpgait.tomlio import dumps
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What is evolved and how it is evaluated.
+
+    Attributes:
+        genome: ``zmp`` (all genes, ZMP planner) or ``kinematic``.
+        preset: the seed gait's preset ("" = ``zmp-trot`` or ``trot``).
+        free: names of the free genes (empty = every gene of the genome).
+        seed: seed of the GA and of every trial's camera noise.
+        evaluator: ``serial``, ``threaded`` or ``process``.
+        threads: cores to use (0 = all).
+    """
+
+    genome: str = "zmp"
+    preset: str = ""
+    free: tuple[str, ...] = ()
+    seed: int = 0
+    evaluator: str = "threaded"
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.genome not in GENOME_PRESETS:
+            raise ValueError(f"run.genome = {self.genome!r}; allowed: "
+                             + ", ".join(GENOME_PRESETS))
+        if self.evaluator not in EVALUATORS:
+            raise ValueError(f"run.evaluator = {self.evaluator!r}; allowed: "
+                             + ", ".join(EVALUATORS))
+        for name in ("seed", "threads"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"run.{name} = {v!r} must be a non-negative integer")
+        object.__setattr__(self, "free", tuple(self.free))
+
+
+@dataclass(frozen=True)
+class EvolveConfig:
+    """Everything that determines an evolution run."""
+
+    run: RunConfig = field(default_factory=RunConfig)
+    ga: GAConfig = field(default_factory=GAConfig)
+    trial: TrialConfig = field(default_factory=TrialConfig)
+    metrics: MetricsConfig = field(default_factory=lambda: MetricsConfig(cop_support=False))
+    """Evolution skips the CoP-in-polygon measure by default: it is not in the
+    fitness and costs ~4 % of the evaluation throughput."""
+
+    def to_dict(self) -> dict[str, Any]:
+        m = dataclasses.asdict(self.metrics)
+        weights = m.pop("weights")
+        return {"run": dataclasses.asdict(self.run), "ga": dataclasses.asdict(self.ga),
+                "trial": dataclasses.asdict(self.trial), "metrics": m, "weights": weights}
+
+    def to_toml(self) -> str:
+        d = self.to_dict()
+        d["run"]["free"] = list(d["run"]["free"])
+        return dumps(d)
+
+    def with_overrides(self, **run_or_ga: Any) -> EvolveConfig:
+        """Copy with run/ga fields replaced (None values ignored)."""
+        run = {k: v for k, v in run_or_ga.items()
+               if v is not None and k in RunConfig.__dataclass_fields__}
+        ga = {k: v for k, v in run_or_ga.items()
+              if v is not None and k in GAConfig.__dataclass_fields__}
+        return dataclasses.replace(self, run=dataclasses.replace(self.run, **run),
+                                   ga=dataclasses.replace(self.ga, **ga))
+
+
+_TABLES = {"run": RunConfig, "ga": GAConfig, "trial": TrialConfig, "metrics": MetricsConfig,
+           "weights": FitnessWeights}
+
+
+def _build(table: str, cls: type, values: Any) -> Any:
+    if not isinstance(values, dict):
+        raise ParameterError(f"[{table}] must be a table, got {values!r}")
+    names = [f.name for f in dataclasses.fields(cls) if f.name != "weights"]
+    for key in values:
+        if key not in names:
+            raise ParameterError(f"unknown key {table}.{key!r}; allowed: {', '.join(names)}")
+    try:
+        return cls(**values)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"[{table}]: {exc}") from None
+
+
+def config_from_dict(data: dict[str, Any]) -> EvolveConfig:
+    """Strictly build an :class:`EvolveConfig` from nested tables."""
+    for table in data:
+        if table not in _TABLES:
+            raise ParameterError(f"unknown table [{table}]; allowed: {', '.join(_TABLES)}")
+    parts = {t: _build(t, cls, data.get(t, {})) for t, cls in _TABLES.items()}
+    metrics = dataclasses.replace(parts["metrics"], weights=parts["weights"])
+    return EvolveConfig(run=parts["run"], ga=parts["ga"], trial=parts["trial"], metrics=metrics)
+
+
+def load_config(path: str | Path) -> EvolveConfig:
+    """Read an evolution config TOML file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"config file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"config file {path} is not valid TOML: {exc}") from None
+    try:
+        return config_from_dict(data)
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None

@@ -1,0 +1,142 @@
+"""Evaluation of gait populations: one batch of C rollouts, pluggable backends.
+
+Every backend computes the same :func:`evaluate_gaits` on the same inputs, and
+a trial's physics does not depend on the thread or process that runs it, so
+all backends give bit-identical fitnesses (tests/test_evolve.py).
+
+- ``serial``: one :class:`~zmpgait.sim.trial.Simulator` on the calling thread;
+- ``threaded``: one Simulator whose rollout threads span all cores;
+- ``process``: a pool of worker processes, one single-threaded Simulator each,
+  every worker taking a contiguous share of the population.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+import multiprocessing as mp
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from zmpgait.gait.params import GaitParams
+from zmpgait.metrics import MetricsConfig, measure
+from zmpgait.sim.trace import Trace
+from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
+
+EVALUATORS = ("serial", "threaded", "process")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Outcome of one individual's trial.
+
+    Attributes:
+        fitness: the fitness, ``-inf`` when invalid.
+        valid: False if infeasible, fallen or unstable.
+        reason: why it is invalid ("" if valid).
+        terms: fitness terms, name -> {value, unit, weight, contribution}.
+        speed_mm_s: measured speed (NaN if the trial did not run).
+        metrics: every metric of the trial (empty if it did not run).
+    """
+
+    fitness: float
+    valid: bool
+    reason: str
+    terms: dict = field(default_factory=dict)
+    speed_mm_s: float = math.nan
+    metrics: dict = field(default_factory=dict)
+
+
+def evaluate_gaits(sim: Simulator, gaits: Sequence[GaitParams], seeds: Sequence[int],
+                   trial: TrialConfig, metrics: MetricsConfig) -> list[Evaluation]:
+    """Walk every gait once (its own planner) and score it.
+
+    Planning and scoring run inside the simulator's pipeline, overlapping the
+    rollouts of neighbouring chunks.
+    """
+    from zmpgait.walk import make_planner
+
+    def score(i: int, tr: Trace) -> Evaluation:
+        m = measure(tr, gaits[i].timing.period, metrics, sim.robot)
+        d = m.as_dict()
+        return Evaluation(fitness=m.fitness.total, valid=m.fitness.valid,
+                          reason=m.fitness.reason, terms=d["fitness_terms"],
+                          speed_mm_s=m.speed_mm_s,
+                          metrics={k: v for k, v in d.items() if k != "fitness_terms"})
+
+    factories = [functools.partial(make_planner, g, sim.robot) for g in gaits]
+    out = sim.run(factories, trial, seeds, post=score)
+    return [Evaluation(-math.inf, False, r.reason) if isinstance(r, TrialFailure) else r
+            for r in out]
+
+
+class Evaluator(Protocol):
+    """Scores a population; the optimiser only ever sees this."""
+
+    def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
+        ...
+
+    def close(self) -> None: ...
+
+
+class SimulatorEvaluator:
+    """The ``serial`` (nthread 0) and ``threaded`` (nthread > 1) backends."""
+
+    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, nthread: int) -> None:
+        self.trial, self.metrics = trial, metrics
+        self.sim = Simulator(nthread=nthread)
+
+    def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
+        return evaluate_gaits(self.sim, gaits, seeds, self.trial, self.metrics)
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+_WORKER: dict[str, object] = {}
+
+
+def _worker_init(trial: TrialConfig, metrics: MetricsConfig) -> None:
+    _WORKER["sim"] = Simulator(nthread=0)
+    _WORKER["trial"], _WORKER["metrics"] = trial, metrics
+
+
+def _worker_evaluate(gaits: list[GaitParams], seeds: list[int]) -> list[Evaluation]:
+    return evaluate_gaits(_WORKER["sim"], gaits, seeds,  # type: ignore[arg-type]
+                          _WORKER["trial"], _WORKER["metrics"])  # type: ignore[arg-type]
+
+
+class ProcessEvaluator:
+    """The ``process`` backend: worker processes (spawned, not forked)."""
+
+    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, workers: int) -> None:
+        self.workers = max(1, workers)
+        self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                        initializer=_worker_init, initargs=(trial, metrics))
+
+    def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
+        n = len(gaits)
+        bounds = [round(k * n / self.workers) for k in range(self.workers + 1)]
+        jobs = [self.pool.submit(_worker_evaluate, list(gaits[a:b]), list(seeds[a:b]))
+                for a, b in itertools.pairwise(bounds) if b > a]
+        return [e for j in jobs for e in j.result()]
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
+                   threads: int = 0) -> Evaluator:
+    """Backend ``name`` using ``threads`` cores (0: all)."""
+    n = threads or os.cpu_count() or 1
+    if name == "serial":
+        return SimulatorEvaluator(trial, metrics, nthread=0)
+    if name == "threaded":
+        return SimulatorEvaluator(trial, metrics, nthread=n)
+    if name == "process":
+        return ProcessEvaluator(trial, metrics, workers=n)
+    raise ValueError(f"run.evaluator = {name!r} is unknown; allowed: {', '.join(EVALUATORS)}")

@@ -1,0 +1,264 @@
+"""The paper's elitist real-coded genetic algorithm, as an ask/tell optimiser.
+
+It never runs a simulation: ``ask()`` returns gene vectors to evaluate,
+``tell(x, fitness)`` takes their fitnesses (higher is better; ``-inf`` for an
+individual that could not walk). PAPER.md section 3:
+
+- initial population: the seed, then the seed perturbed (normal, ``init_sigma``
+  of each gene's range) with the ZMP genes drawn uniformly; individuals that
+  cannot walk are discarded and redrawn (M draws a round, the first valid ones
+  kept) until M are valid, for at most ``init_rounds`` rounds;
+- selection: sort by fitness, keep the better half unchanged, replace the
+  worse half by children of randomly chosen members of the better half;
+- a child is made by crossover (probability ``crossover_probability``) or
+  mutation, applied to randomly chosen genes (each with ``gene_probability``,
+  at least one):
+
+      crossover (eq 20): V = F·ρ + M·(1 - ρ) + γ·|M - F|,  ρ ~ U(rho_low, rho_high),
+                         γ ~ U(-gamma_crossover, gamma_crossover)
+      mutation  (eq 21): V = F + γ·S_amount·E_range,      γ ~ U(-gamma_mutation, gamma_mutation)
+
+  and clipped into the gene bounds;
+- stop at the generation limit or when the best reaches ``fitness_threshold``.
+- optional re-evaluation of the survivors each generation (noisy fitness):
+  ``reevaluate = "replace"`` takes the new value, ``"mean"`` the running mean.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class GAError(RuntimeError):
+    """The GA cannot go on (e.g. no valid initial population)."""
+
+
+REEVALUATE = ("none", "replace", "mean")
+
+
+@dataclass(frozen=True)
+class GAConfig:
+    """Constants of the GA (defaults documented in docs/evolution.md)."""
+
+    population: int = 24
+    generations: int = 25
+    fitness_threshold: float = math.inf
+    crossover_probability: float = 0.5
+    gene_probability: float = 0.3
+    rho_low: float = 0.0
+    rho_high: float = 1.0
+    gamma_crossover: float = 0.1
+    gamma_mutation: float = 1.0
+    s_amount: float = 0.1
+    init_sigma: float = 0.05
+    init_rounds: int = 10
+    reevaluate: str = "none"
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("population", 2, 10_000), ("generations", 0, 100_000), ("init_rounds", 1, 1000),
+        ]
+        for name, lo, hi in checks:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ValueError(f"ga.{name} = {v!r} must be an integer in [{lo}, {hi}]")
+        unit = ["crossover_probability", "gene_probability", "rho_low", "rho_high"]
+        for name in unit:
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"ga.{name} = {v!r} must be in [0, 1]")
+        for name in ("gamma_crossover", "gamma_mutation", "s_amount", "init_sigma"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not 0.0 <= v <= 10.0:
+                raise ValueError(f"ga.{name} = {v!r} must be in [0, 10]")
+        if self.rho_low > self.rho_high:
+            raise ValueError(f"ga.rho_low = {self.rho_low} exceeds ga.rho_high = {self.rho_high}")
+        if self.reevaluate not in REEVALUATE:
+            raise ValueError(f"ga.reevaluate = {self.reevaluate!r}; allowed: "
+                             + ", ".join(REEVALUATE))
+
+    @property
+    def elite(self) -> int:
+        """Survivors per generation: the better half (rounded up)."""
+        return (self.population + 1) // 2
+
+
+class ElitistGA:
+    """Ask/tell elitist GA over box-bounded real genes (maximises fitness).
+
+    Args:
+        cfg: GA constants.
+        low, high: gene bounds, ``(n,)``.
+        seed: the seed individual, ``(n,)``.
+        uniform_init: genes drawn uniformly (not around the seed) at start,
+            ``(n,)`` bool (the ZMP genes).
+        rng: the random generator; all randomness comes from it.
+    """
+
+    def __init__(self, cfg: GAConfig, low: NDArray, high: NDArray, seed: NDArray,
+                 uniform_init: NDArray | None = None,
+                 rng: np.random.Generator | None = None) -> None:
+        self.cfg = cfg
+        self.low = np.asarray(low, float)
+        self.high = np.asarray(high, float)
+        self.seed = np.clip(np.asarray(seed, float), self.low, self.high)
+        n = self.low.size
+        self.uniform_init = (np.zeros(n, bool) if uniform_init is None
+                             else np.asarray(uniform_init, bool))
+        self.rng = rng or np.random.default_rng(0)
+        self.population = np.empty((0, n))
+        self.fitness = np.empty(0)
+        self.evals = np.empty(0, int)
+        self.generation = 0  # completed generations; 0 while initialising
+        self.init_round = 0
+        self.phase = "init"
+        self._asked: dict[str, Any] | None = None
+
+    # -- ask/tell -----------------------------------------------------------
+    def ask(self) -> NDArray[np.float64]:
+        """Gene vectors to evaluate next, ``(k, n)``."""
+        if self.phase == "done":
+            raise GAError("the GA is done: no more individuals to evaluate")
+        if self._asked is not None:
+            raise GAError("ask() called twice without tell()")
+        cfg = self.cfg
+        if self.phase == "init":
+            draws = self._perturbed(cfg.population)
+            if self.init_round == 0:
+                draws[0] = self.seed
+            self._asked = {"kind": "init", "x": draws}
+            return draws.copy()
+        order = np.argsort(-self.fitness, kind="stable")
+        elite = order[: cfg.elite]
+        children = np.stack([self._child(elite) for _ in range(cfg.population - cfg.elite)])
+        x = children
+        if cfg.reevaluate != "none":
+            x = np.concatenate([children, self.population[elite]])
+        self._asked = {"kind": "generation", "x": x, "elite": elite,
+                       "n_children": children.shape[0]}
+        return x.copy()
+
+    def tell(self, x: NDArray, fitness: NDArray) -> None:
+        """Fitnesses of the vectors of the last :meth:`ask` (same order)."""
+        if self._asked is None:
+            raise GAError("tell() without ask()")
+        x = np.asarray(x, float)
+        fitness = np.asarray(fitness, float)
+        asked = self._asked
+        if x.shape != asked["x"].shape or not np.array_equal(x, asked["x"]):
+            raise GAError("tell() must return the vectors of the last ask(), in order")
+        if fitness.shape != (x.shape[0],) or np.isnan(fitness).any():
+            raise GAError("tell() needs one fitness (a number or -inf) per vector")
+        self._asked = None
+        cfg = self.cfg
+        if asked["kind"] == "init":
+            need = cfg.population - self.population.shape[0]
+            ok = np.isfinite(fitness)
+            ok &= np.cumsum(ok) <= need  # the first valid draws, in order
+            self.population = np.concatenate([self.population, x[ok]])
+            self.fitness = np.concatenate([self.fitness, fitness[ok]])
+            self.evals = np.concatenate([self.evals, np.ones(int(ok.sum()), int)])
+            self.init_round += 1
+            if self.population.shape[0] >= cfg.population:
+                self.phase = "evolve"
+                self._check_done()
+            elif self.init_round >= cfg.init_rounds:
+                raise GAError(
+                    f"only {self.population.shape[0]} of {cfg.population} initial individuals "
+                    f"could walk after {cfg.init_rounds} rounds of draws; widen the seed's "
+                    "margins, lower ga.init_sigma or raise ga.init_rounds")
+            return
+        elite, nc = asked["elite"], asked["n_children"]
+        fit_elite = self.fitness[elite].copy()
+        evals = self.evals[elite].copy()
+        if cfg.reevaluate != "none":
+            again = fitness[nc:]
+            if cfg.reevaluate == "replace":
+                fit_elite = again
+            else:
+                fit_elite = np.where(np.isfinite(again),
+                                     (fit_elite * evals + again) / (evals + 1), -np.inf)
+            evals = evals + 1
+        self.population = np.concatenate([self.population[elite], x[:nc]])
+        self.fitness = np.concatenate([fit_elite, fitness[:nc]])
+        self.evals = np.concatenate([evals, np.ones(nc, int)])
+        self.generation += 1
+        self._check_done()
+
+    @property
+    def done(self) -> bool:
+        return self.phase == "done"
+
+    def best(self) -> tuple[NDArray[np.float64], float]:
+        """Best individual and its fitness."""
+        i = int(np.argmax(self.fitness))
+        return self.population[i].copy(), float(self.fitness[i])
+
+    # -- operators ----------------------------------------------------------
+    def _perturbed(self, k: int) -> NDArray:
+        span = self.high - self.low
+        x = self.seed + self.rng.normal(size=(k, self.seed.size)) * self.cfg.init_sigma * span
+        uni = self.rng.uniform(self.low, self.high, size=(k, self.seed.size))
+        x = np.where(self.uniform_init, uni, x)
+        return np.clip(x, self.low, self.high)
+
+    def _genes_to_change(self) -> NDArray[np.bool_]:
+        n = self.seed.size
+        mask = self.rng.random(n) < self.cfg.gene_probability
+        if not mask.any():
+            mask[self.rng.integers(n)] = True
+        return mask
+
+    def _child(self, elite: NDArray) -> NDArray:
+        cfg = self.cfg
+        n = self.seed.size
+        mask = self._genes_to_change()
+        if elite.size >= 2 and self.rng.random() < cfg.crossover_probability:
+            fa, mo = self.rng.choice(elite, size=2, replace=False)
+            f, m = self.population[fa], self.population[mo]
+            rho = self.rng.uniform(cfg.rho_low, cfg.rho_high, n)
+            gamma = self.rng.uniform(-cfg.gamma_crossover, cfg.gamma_crossover, n)
+            new = f * rho + m * (1 - rho) + gamma * np.abs(m - f)  # eq 20
+        else:
+            f = self.population[self.rng.choice(elite)]
+            gamma = self.rng.uniform(-cfg.gamma_mutation, cfg.gamma_mutation, n)
+            new = f + gamma * cfg.s_amount * (self.high - self.low)  # eq 21
+        return np.clip(np.where(mask, new, f), self.low, self.high)
+
+    def _check_done(self) -> None:
+        if self.generation >= self.cfg.generations or (
+                self.fitness.size and self.fitness.max() >= self.cfg.fitness_threshold):
+            self.phase = "done"
+
+    # -- checkpoint ---------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly (JSON-serialisable)."""
+        if self._asked is not None:
+            raise GAError("cannot checkpoint between ask() and tell()")
+        return {
+            "config": asdict(self.cfg),
+            "population": self.population.tolist(),
+            "fitness": [f if math.isfinite(f) else None for f in self.fitness.tolist()],
+            "evals": self.evals.tolist(),
+            "generation": self.generation,
+            "init_round": self.init_round,
+            "phase": self.phase,
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`state_dict` (on a GA built with the same arguments)."""
+        n = self.seed.size
+        self.population = np.asarray(state["population"], float).reshape(-1, n)
+        self.fitness = np.array([-np.inf if f is None else f for f in state["fitness"]], float)
+        self.evals = np.asarray(state["evals"], int)
+        self.generation = int(state["generation"])
+        self.init_round = int(state["init_round"])
+        self.phase = state["phase"]
+        self.rng.bit_generator.state = state["rng"]
+        self._asked = None

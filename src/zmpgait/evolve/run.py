@@ -1,0 +1,311 @@
+"""An evolution run: the GA loop, its run folder, checkpoints and resume.
+
+Run folder:
+
+- ``config.toml``: the resolved configuration (a run is its config);
+- ``individuals.jsonl``: every evaluated individual, one JSON line each
+  (generation, kind, genes, fitness, terms, reason), append-only;
+- ``generations.jsonl``: per completed generation: best, median, mean, best
+  speed, trials, wall time;
+- ``checkpoint.json``: the GA's full state after every ask/tell round, with
+  the byte lengths of the two logs at that moment; written atomically
+  (temporary file, fsync, rename);
+- at the end: ``best_gait.toml`` (loadable by ``zmpgait walk --gait``),
+  ``summary.json``, ``learning_curve.png``.
+
+A kill at any moment leaves the last checkpoint intact; ``resume`` truncates
+the logs to the checkpoint's lengths and continues. Because every random
+draw comes from the checkpointed generator and every trial's seed from the
+count of evaluations, the resumed run ends exactly where an uninterrupted one
+does.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zmpgait.evolve.config import EvolveConfig, config_from_dict
+from zmpgait.evolve.evaluate import Evaluation, make_evaluator
+from zmpgait.evolve.ga import ElitistGA
+from zmpgait.evolve.genome import Genome
+from zmpgait.gait.io import dump_gait
+from zmpgait.gait.params import ParameterError
+from zmpgait.gait.presets import DEFAULT_PRESET, preset
+
+CHECKPOINT_VERSION = 1
+
+
+class RunFolderError(ValueError):
+    """A run folder that cannot be used as asked (exists, differs, missing)."""
+
+
+class SeedCannotWalk(ValueError):
+    """The seed gait of an evolution is invalid."""
+
+
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a crash leaves old or new, never half."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _append(path: Path, lines: list[str]) -> int:
+    with open(path, "a") as f:
+        f.write("".join(line + "\n" for line in lines))
+        f.flush()
+        os.fsync(f.fileno())
+    return path.stat().st_size
+
+
+def _finite(v: float) -> float | None:
+    return v if math.isfinite(v) else None
+
+
+def trial_seed(run_seed: int, evaluation: int) -> int:
+    """Camera-noise seed of the ``evaluation``-th trial of a run."""
+    return int(np.random.SeedSequence([run_seed, evaluation]).generate_state(1)[0])
+
+
+def make_genome(cfg: EvolveConfig) -> Genome:
+    name = cfg.run.preset or DEFAULT_PRESET[cfg.run.genome]
+    seed_gait = preset(name)
+    return Genome.preset(cfg.run.genome, seed_gait, list(cfg.run.free) or None)
+
+
+@dataclass
+class Progress:
+    """What a progress display is told after each generation."""
+
+    generation: int
+    generations: int
+    best: float
+    median: float
+    mean: float
+    trials: int
+    trials_per_s: float
+
+
+class Evolution:
+    """One run: ``Evolution(cfg, out).run()`` or ``Evolution.resume(out).run()``."""
+
+    def __init__(self, cfg: EvolveConfig, out: str | Path, force: bool = False,
+                 _resume: bool = False) -> None:
+        self.cfg = cfg
+        self.out = Path(out)
+        self.genome = make_genome(cfg)
+        ga_rng = np.random.default_rng(np.random.SeedSequence([cfg.run.seed, 0x6A]))
+        self.ga = ElitistGA(cfg.ga, self.genome.low, self.genome.high,
+                            self.genome.encode(self.genome.seed),
+                            uniform_init=self.genome.is_zmp_gene(), rng=ga_rng)
+        self.trials = 0
+        self.wall_s = 0.0
+        self.seed_eval: dict[str, Any] | None = None
+        self.best_record: dict[str, Any] | None = None
+        self._last_logged = -1  # generation last written to generations.jsonl
+        if _resume:
+            self._load_checkpoint()
+        else:
+            self._create(force)
+
+    # -- folder ---------------------------------------------------------------
+    @property
+    def individuals(self) -> Path:
+        return self.out / "individuals.jsonl"
+
+    @property
+    def generations_log(self) -> Path:
+        return self.out / "generations.jsonl"
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.out / "checkpoint.json"
+
+    def _create(self, force: bool) -> None:
+        cfg_path = self.out / "config.toml"
+        if cfg_path.exists() and not force:
+            same = cfg_path.read_text() == self.cfg.to_toml()
+            hint = ("it holds a run of this same config: continue it with --resume"
+                    if same else "it holds a run of a different config")
+            raise RunFolderError(f"run folder {self.out} exists and {hint}; "
+                                 "pass --force to start over in it")
+        self.out.mkdir(parents=True, exist_ok=True)
+        for p in (self.individuals, self.generations_log, self.checkpoint,
+                  self.out / "summary.json", self.out / "best_gait.toml"):
+            p.unlink(missing_ok=True)
+        atomic_write(cfg_path, self.cfg.to_toml())
+        self.individuals.touch()
+        self.generations_log.touch()
+
+    @classmethod
+    def resume(cls, out: str | Path) -> Evolution:
+        """Continue the run in ``out`` from its last checkpoint."""
+        import tomllib
+
+        out = Path(out)
+        cfg_path = out / "config.toml"
+        if not cfg_path.exists():
+            raise RunFolderError(f"{out} is not a run folder (no config.toml)")
+        cfg = config_from_dict(tomllib.loads(cfg_path.read_text()))
+        return cls(cfg, out, _resume=True)
+
+    def _load_checkpoint(self) -> None:
+        if not self.checkpoint.exists():  # killed before the first checkpoint
+            self.individuals.write_text("")
+            self.generations_log.write_text("")
+            return
+        state = json.loads(self.checkpoint.read_text())
+        if state.get("version") != CHECKPOINT_VERSION:
+            raise RunFolderError(f"{self.checkpoint} has an unknown version")
+        self.ga.load_state(state["ga"])
+        self.trials = state["trials"]
+        self.wall_s = state["wall_s"]
+        self.seed_eval = state["seed_eval"]
+        self.best_record = state["best_record"]
+        if self.ga.phase != "init":
+            self._last_logged = self.ga.generation
+        for path, size in ((self.individuals, state["individuals_bytes"]),
+                           (self.generations_log, state["generations_bytes"])):
+            with open(path, "r+b") as f:
+                f.truncate(size)
+
+    def _save_checkpoint(self, ind_bytes: int, gen_bytes: int) -> None:
+        state = {"version": CHECKPOINT_VERSION, "ga": self.ga.state_dict(),
+                 "trials": self.trials, "wall_s": self.wall_s, "seed_eval": self.seed_eval,
+                 "best_record": self.best_record, "individuals_bytes": ind_bytes,
+                 "generations_bytes": gen_bytes}
+        atomic_write(self.checkpoint, json.dumps(state))
+
+    # -- loop -----------------------------------------------------------------
+    def run(self, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
+        """Evolve until done; write the final files; return the summary."""
+        cfg = self.cfg
+        evaluator = make_evaluator(cfg.run.evaluator, cfg.trial, cfg.metrics, cfg.run.threads)
+        try:
+            while not self.ga.done:
+                t0 = time.perf_counter()
+                self._round(evaluator)
+                self.wall_s += time.perf_counter() - t0
+                ind_bytes = self.individuals.stat().st_size
+                gen_bytes = self.generations_log.stat().st_size
+                if self.ga.phase != "init" and self._last_logged != self.ga.generation:
+                    gen_bytes = self._log_generation()
+                self._save_checkpoint(ind_bytes, gen_bytes)
+                if progress is not None and self.ga.phase != "init":
+                    progress(self._progress())
+        finally:
+            evaluator.close()
+        return self.finish()
+
+    def _round(self, evaluator: Any) -> None:
+        ga, genome = self.ga, self.genome
+        kind = "init" if ga.phase == "init" else "child"
+        x = ga.ask()
+        gen = ga.generation + (0 if kind == "init" else 1)
+        gaits = [genome.decode(v, name=f"gen{gen}-{self.trials + i}") for i, v in enumerate(x)]
+        seeds = [trial_seed(self.cfg.run.seed, self.trials + i) for i in range(len(x))]
+        evals = evaluator.evaluate(gaits, seeds)
+        if kind == "init" and ga.init_round == 0:
+            seed_e = evals[0]
+            if not seed_e.valid:
+                raise SeedCannotWalk(f"the seed gait {genome.seed.name!r} cannot walk: "
+                                     f"{seed_e.reason}")
+            self.seed_eval = {"fitness": seed_e.fitness, "speed_mm_s": seed_e.speed_mm_s}
+        n_children = len(x) if kind == "init" else self.cfg.ga.population - self.cfg.ga.elite
+        records = []
+        for i, (v, e) in enumerate(zip(x, evals, strict=True)):
+            k = kind if i < n_children else "reeval"
+            if kind == "init" and ga.init_round == 0 and i == 0:
+                k = "seed"
+            records.append(self._record(gen, self.trials + i, k, v, e))
+        _append(self.individuals, [json.dumps(r) for r in records])
+        self.trials += len(x)
+        ga.tell(x, np.array([e.fitness for e in evals]))
+        self._update_best(records)
+
+    def _record(self, gen: int, trial: int, kind: str, x: np.ndarray,
+                e: Evaluation) -> dict[str, Any]:
+        return {"generation": gen, "trial": trial, "kind": kind,
+                "genes": dict(zip(self.genome.names, map(float, x), strict=True)),
+                "valid": e.valid, "fitness": _finite(e.fitness), "reason": e.reason,
+                "speed_mm_s": _finite(e.speed_mm_s), "terms": e.terms, "metrics": e.metrics}
+
+    def _update_best(self, records: list[dict[str, Any]]) -> None:
+        best_x, best_f = self.ga.best()
+        for r in records:
+            if r["valid"] and np.array_equal(np.array(list(r["genes"].values())), best_x):
+                self.best_record = dict(r, fitness=best_f)
+                return
+        if self.best_record is not None:
+            self.best_record["fitness"] = best_f
+
+    def _stats(self) -> dict[str, Any]:
+        f = self.ga.fitness[np.isfinite(self.ga.fitness)]
+        return {"generation": self.ga.generation, "best": float(f.max()),
+                "median": float(np.median(f)), "mean": float(f.mean()),
+                "invalid": int(np.sum(~np.isfinite(self.ga.fitness))),
+                "best_speed_mm_s": (self.best_record or {}).get("speed_mm_s"),
+                "trials": self.trials, "wall_s": self.wall_s}
+
+    def _log_generation(self) -> int:
+        self._last_logged = self.ga.generation
+        return _append(self.generations_log, [json.dumps(self._stats())])
+
+    def _progress(self) -> Progress:
+        s = self._stats()
+        return Progress(self.ga.generation, self.cfg.ga.generations, s["best"], s["median"],
+                        s["mean"], self.trials, self.trials / max(self.wall_s, 1e-9))
+
+    # -- results --------------------------------------------------------------
+    def finish(self) -> dict[str, Any]:
+        """Write best_gait.toml, summary.json and the learning curve."""
+        from zmpgait.plots import plot_learning_curve
+
+        best_x, best_f = self.ga.best()
+        best = self.genome.decode(best_x, name=f"evolved-{self.cfg.run.genome}")
+        atomic_write(self.out / "best_gait.toml", dump_gait(best))
+        rec = self.best_record or {}
+        summary = {
+            "genome": self.cfg.run.genome, "seed_gait": self.genome.seed.name,
+            "best_fitness": best_f, "best_speed_mm_s": rec.get("speed_mm_s"),
+            "best_terms": rec.get("terms"), "best_metrics": rec.get("metrics"),
+            "seed_fitness": (self.seed_eval or {}).get("fitness"),
+            "seed_speed_mm_s": (self.seed_eval or {}).get("speed_mm_s"),
+            "trials": self.trials, "generations": self.ga.generation,
+            "wall_s": self.wall_s, "trials_per_s": self.trials / max(self.wall_s, 1e-9),
+            "best_gait": "best_gait.toml",
+        }
+        atomic_write(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
+        plot_learning_curve(self.out, self.out / "learning_curve.png")
+        return summary
+
+
+def read_generations(run_dir: str | Path) -> list[dict[str, Any]]:
+    """The per-generation log of a run folder."""
+    path = Path(run_dir) / "generations.jsonl"
+    if not path.exists():
+        raise RunFolderError(f"{run_dir} is not a run folder (no generations.jsonl)")
+    lines = path.read_text().splitlines()
+    out = []
+    for line in lines:
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            break  # a line cut by a kill, past the last checkpoint
+    return out
+
+
+__all__ = ["Evolution", "ParameterError", "Progress", "RunFolderError", "SeedCannotWalk",
+           "read_generations"]
