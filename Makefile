@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= runs/default
 
-.PHONY: install system-deps evolve walk test test-slow lint bench clean
+.PHONY: install system-deps evolve evolve-paper walk test test-slow lint bench clean
 
 # Editable install with the test extras; reruns only when pyproject.toml changes.
 install: $(STAMP)
@@ -29,10 +29,16 @@ system-deps:
 	  echo "note: offscreen GL libraries missing (libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 or libosmesa6); videos need them"; \
 	fi
 
-# Main job. Until the evolution lands: a walk of the default gait, with its
-# metrics, plots and video in $(OUT).
+# Main job: the default gait evolution (ZMP genome, population 24, 25
+# generations, about half a minute on 2 cores), its learning curve and a video
+# of the best gait, in $(OUT). Starts over in $(OUT) each time.
 evolve: install
-	$(BIN)/zmpgait walk --out $(OUT) --video $(OUT)/walk.mp4
+	$(BIN)/zmpgait evolve --out $(OUT) --force --video $(OUT)/best.mp4
+
+# Paper-scale evolution (population 30, 50 generations; a few minutes).
+evolve-paper: install
+	$(BIN)/zmpgait evolve --population 30 --generations 50 --out runs/paper-zmp --force \
+	  --video runs/paper-zmp/best.mp4
 
 walk: install
 	$(BIN)/zmpgait walk
@@ -49,6 +55,7 @@ lint: install
 
 bench: install
 	$(BIN)/zmpgait bench
+	$(BIN)/zmpgait bench --evolve
 
 clean:
 	rm -rf $(VENV) runs build src/*.egg-info .pytest_cache .ruff_cache

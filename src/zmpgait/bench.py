@@ -11,8 +11,10 @@ a slow spell of a shared machine cancels out of its ratios).
   times per round;
 - trial: the same number of single trials, one at a time, through
   :class:`~zmpgait.sim.trial.Simulator` without threads, including control
-  generation, IK, rollout, trace and metrics;
-- batch: ``batch_trials`` trials through one threaded Simulator on all cores.
+  generation, IK, rollout, trace and the fitness metrics (as the evaluators
+  take them: without the CoP-in-polygon measure, see ``zmpgait bench --evolve``);
+- batch: ``batch_trials`` trials through one threaded Simulator on all cores,
+  metrics taken in its pipeline as the evaluators do.
 """
 
 from __future__ import annotations
@@ -23,10 +25,12 @@ import time
 from dataclasses import dataclass
 
 import mujoco
+import numpy as np
+from mujoco import rollout
 
 from zmpgait.gait.kinematic import KinematicTrot
 from zmpgait.gait.presets import trot
-from zmpgait.metrics import measure
+from zmpgait.metrics import MetricsConfig, measure
 from zmpgait.sim.trial import Simulator, TrialConfig
 
 
@@ -37,6 +41,7 @@ class BenchResult:
     steps_per_trial: int
     single_vs_bare: float
     batch_vs_single: float
+    rollout_scaling: float
     bare_steps_per_s: float
     trial_steps_per_s: float
     batch_steps_per_s: float
@@ -52,6 +57,7 @@ class BenchResult:
             "batch_steps_per_s": self.batch_steps_per_s,
             "single_vs_bare": self.single_vs_bare,
             "batch_vs_single": self.batch_vs_single,
+            "rollout_scaling": self.rollout_scaling,
             "batch_trials": self.batch_trials,
             "threads": self.threads,
             "repeats": self.repeats,
@@ -62,10 +68,11 @@ def run_bench(duration: float = 10.0, repeats: int = 9, threads: int | None = No
               batch_trials: int | None = None) -> BenchResult:
     """Measure the three throughputs (see module doc)."""
     threads = threads or os.cpu_count() or 1
-    batch_trials = batch_trials or 4 * threads
+    batch_trials = batch_trials or 8 * threads
     per_round = batch_trials // threads  # equal wall time per run, ideally
     cfg = TrialConfig(duration=duration)
     gait = trot()
+    mcfg = MetricsConfig(cop_support=False)
     with Simulator(nthread=0) as single, Simulator(nthread=threads) as batch:
         planner = KinematicTrot(gait, single.robot)
         ctrl = single.controls(planner, cfg)
@@ -86,28 +93,47 @@ def run_bench(duration: float = 10.0, repeats: int = 9, threads: int | None = No
             t0 = time.perf_counter()
             for _ in range(per_round):
                 tr = single.run_one(KinematicTrot(gait, single.robot), cfg)
-                measure(tr, gait.timing.period)
+                measure(tr, gait.timing.period, mcfg)
             return per_round * steps / (time.perf_counter() - t0)
 
         def batched() -> float:
             t0 = time.perf_counter()
             planners = [KinematicTrot(gait, batch.robot) for _ in range(batch_trials)]
-            for tr in batch.run(planners, cfg):
-                measure(tr, gait.timing.period)
+            batch.run(planners, cfg, post=lambda _, tr: measure(tr, gait.timing.period, mcfg))
             return batch_trials * steps / (time.perf_counter() - t0)
 
-        bare(), trial(), batched()  # warm-up: allocation, thread start
-        runs: dict[str, list[float]] = {"bare": [], "trial": [], "batch": []}
+        # The machine's own ceiling: the same C rollouts on one thread and on
+        # all, preallocated, no Python work at all.
+        x0s = np.tile(x0, (batch_trials, 1))
+        u = np.repeat(ctrl, n_sub, axis=0)[None].repeat(batch_trials, axis=0)
+        outs = (np.empty((batch_trials, steps, single.nstate)),
+                np.empty((batch_trials, steps, m.nsensordata)))
+        datas = [mujoco.MjData(m) for _ in range(threads)]
+
+        def raw(nthread: int) -> float:
+            with rollout.Rollout(nthread=nthread) as pool:
+                t0 = time.perf_counter()
+                pool.rollout(m, datas[: max(nthread, 1)], x0s, u, state=outs[0],
+                             sensordata=outs[1])
+                return batch_trials * steps / (time.perf_counter() - t0)
+
+        bare(), trial(), batched(), raw(0), raw(threads)  # warm-up
+        runs: dict[str, list[float]] = {"bare": [], "trial": [], "batch": [], "raw1": [],
+                                        "rawn": []}
         for _ in range(repeats):
             runs["batch"].append(batched())
             runs["bare"].append(bare())
             runs["trial"].append(trial())
+            runs["raw1"].append(raw(0))
+            runs["rawn"].append(raw(threads))
     med = {k: statistics.median(v) for k, v in runs.items()}
     pairs = list(zip(runs["bare"], runs["trial"], runs["batch"], strict=True))
     return BenchResult(
         steps_per_trial=steps,
         single_vs_bare=statistics.median(t / b for b, t, _ in pairs),
         batch_vs_single=statistics.median(m / t for _, t, m in pairs),
+        rollout_scaling=statistics.median(
+            n / one for one, n in zip(runs["raw1"], runs["rawn"], strict=True)),
         bare_steps_per_s=med["bare"],
         trial_steps_per_s=med["trial"],
         batch_steps_per_s=med["batch"],
@@ -129,6 +155,8 @@ def format_bench(r: BenchResult) -> str:
              " (ratios: medians of per-round ratios)",
              f"{'':34s}{'steps/s':>12s}  ratio"]
     lines += [f"{name:34s}{sps:12,.0f}  {ratio}" for name, sps, ratio in rows]
+    lines.append(f"{'ceiling: C rollouts alone, all vs one thread':44s}  "
+                 f"{r.rollout_scaling:.2f} x")
     lines.append(f"targets: single/bare >= 0.90 ({'met' if r.single_vs_bare >= 0.9 else 'MISSED'})"
                  f", batch/single >= 1.80 ({'met' if r.batch_vs_single >= 1.8 else 'MISSED'})")
     return "\n".join(lines)

@@ -97,7 +97,8 @@ class Simulator:
         world: world (default carpet).
         nthread: rollout threads; 0 or 1 runs on the calling thread, None uses
             all cores.
-        chunk: trials per rollout call (default 4 per thread); bounds memory.
+        chunk: trials per rollout call (default 2 per thread, so that batches
+            of a few chunks pipeline); bounds memory.
     """
 
     def __init__(self, robot: RobotDescription | None = None, world: World | None = None,
@@ -108,7 +109,7 @@ class Simulator:
         self.layout = SensorLayout.of(self.model)
         self.n_sub = round(self.robot.motion_frame / self.model.opt.timestep)
         self.nthread = os.cpu_count() or 1 if nthread is None else max(int(nthread), 0)
-        self.chunk = chunk or 4 * max(self.nthread, 1)
+        self.chunk = chunk or 2 * max(self.nthread, 1)
         n_data = max(self.nthread, 1)
         self._datas = [mujoco.MjData(self.model) for _ in range(n_data)]
         self._setup_data = mujoco.MjData(self.model)  # never used by a running rollout
