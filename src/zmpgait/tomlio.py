@@ -36,4 +36,4 @@ def dumps(data: dict[str, Any]) -> str:
         if isinstance(v, dict):
             lines += ["", f"[{k}]"]
             lines += [f"{kk} = {_value(vv)}" for kk, vv in v.items() if vv is not None]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines).lstrip("\n") + "\n"
