@@ -1,4 +1,6 @@
-"""Minimal TOML writing (the standard library reads TOML but does not write it).
+"""TOML files: strict reading with one-line errors, and minimal writing.
+
+The standard library reads TOML but does not write it.
 
 Enough for this project's files: top-level scalars, then one level of tables
 of scalars and lists of scalars. Floats are written with ``repr`` so that a
@@ -8,7 +10,22 @@ value read back is bit-identical; infinities as ``inf``.
 from __future__ import annotations
 
 import math
+import tomllib
+from pathlib import Path
 from typing import Any
+
+from zmpgait.gait.params import ParameterError
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """Parse a TOML file; :class:`ParameterError` says ``what`` is missing or broken."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"{what} {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{what} {path} is not valid TOML: {exc}") from None
 
 
 def _value(v: Any) -> str:

@@ -13,7 +13,6 @@ refused with a message naming ``table.key``.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +23,7 @@ from zmpgait.evolve.genome import GENOME_PRESETS
 from zmpgait.gait.params import ParameterError
 from zmpgait.metrics import FitnessWeights, MetricsConfig
 from zmpgait.sim.trial import TrialConfig
-from zmpgait.tomlio import dumps
+from zmpgait.tomlio import dumps, read_toml
 
 
 @dataclass(frozen=True)
@@ -122,13 +121,7 @@ def config_from_dict(data: dict[str, Any]) -> EvolveConfig:
 
 def load_config(path: str | Path) -> EvolveConfig:
     """Read an evolution config TOML file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError(f"config file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"config file {path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "config file")
     try:
         return config_from_dict(data)
     except ParameterError as exc:

@@ -40,6 +40,7 @@ from zmpgait.evolve.genome import Genome
 from zmpgait.gait.io import dump_gait
 from zmpgait.gait.params import ParameterError
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
+from zmpgait.tomlio import read_toml
 
 CHECKPOINT_VERSION = 1
 
@@ -152,13 +153,11 @@ class Evolution:
     @classmethod
     def resume(cls, out: str | Path) -> Evolution:
         """Continue the run in ``out`` from its last checkpoint."""
-        import tomllib
-
         out = Path(out)
         cfg_path = out / "config.toml"
         if not cfg_path.exists():
             raise RunFolderError(f"{out} is not a run folder (no config.toml)")
-        cfg = config_from_dict(tomllib.loads(cfg_path.read_text()))
+        cfg = config_from_dict(read_toml(cfg_path, "run config"))
         return cls(cfg, out, _resume=True)
 
     def _load_checkpoint(self) -> None:

@@ -16,12 +16,11 @@ or an out-of-bounds value is refused with :class:`ParameterError`.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from zmpgait.gait.params import GaitParams, Locus, ParameterError, Posture, Timing, ZmpParams
-from zmpgait.tomlio import dumps
+from zmpgait.tomlio import dumps, read_toml
 
 _GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus, "zmp": ZmpParams}
 
@@ -58,13 +57,7 @@ def gait_from_dict(data: dict[str, Any], base: GaitParams | None = None) -> Gait
 
 def load_gait(path: str | Path, base: GaitParams | None = None) -> GaitParams:
     """Read a gait TOML file (see module doc)."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError(f"gait file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"gait file {path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "gait file")
     try:
         return gait_from_dict(data, base)
     except ParameterError as exc:
