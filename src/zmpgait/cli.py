@@ -32,7 +32,7 @@ def user_errors() -> Iterator[None]:
 
     try:
         yield
-    except (ParameterError, InfeasibleGait, VideoError, GAError, ValueError) as exc:
+    except (ParameterError, InfeasibleGait, VideoError, GAError, ValueError, OSError) as exc:
         typer.echo(f"zmpgait: error: {exc}", err=True)
         raise typer.Exit(2) from None
 

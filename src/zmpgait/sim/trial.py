@@ -108,7 +108,7 @@ class Simulator:
         self.model = build_model(self.robot, self.world)
         self.layout = SensorLayout.of(self.model)
         self.n_sub = round(self.robot.motion_frame / self.model.opt.timestep)
-        self.nthread = os.cpu_count() or 1 if nthread is None else max(int(nthread), 0)
+        self.nthread = (os.cpu_count() or 1) if nthread is None else max(int(nthread), 0)
         self.chunk = chunk or 2 * max(self.nthread, 1)
         n_data = max(self.nthread, 1)
         self._datas = [mujoco.MjData(self.model) for _ in range(n_data)]
