@@ -247,7 +247,8 @@ class Simulator:
         bad = np.flatnonzero(np.diff(time) <= 0)
         diverged_at = float(time[bad[0]]) if bad.size else None
         take = self.layout.take
-        s = sens[frame_end]
+        # Copies: the rollout buffers are reused by the next chunk.
+        s = sens[n_sub - 1::n_sub].copy()
         contacts = np.stack([take(s, f"{leg}_contact") for leg in ("lf", "rf", "lh", "rh")],
                             axis=1)
         nq = self.model.nq
@@ -275,7 +276,7 @@ class Simulator:
             contact=contacts[..., 0] > 0,
             contact_force=-contacts[..., 1:4],  # ground reaction on the leg
             contact_pos=contacts[..., 4:7],
-            qpos=state[frame_end, 1:1 + nq],
+            qpos=state[n_sub - 1::n_sub, 1:1 + nq].copy(),
             ctrl=ctrl,
             ramp_start=cfg.settle,
             walk_start=cfg.settle + cfg.ramp,
