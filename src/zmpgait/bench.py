@@ -174,6 +174,7 @@ class EvolveBenchResult:
     eval_steps_per_s: float
     bare_steps_per_s: float
     eval_vs_bare: float
+    evaluator: str
 
     @property
     def seconds_per_1000_trials(self) -> float:
@@ -185,16 +186,18 @@ class EvolveBenchResult:
                 "trials_per_s": self.trials_per_s,
                 "seconds_per_1000_trials": self.seconds_per_1000_trials,
                 "eval_steps_per_s": self.eval_steps_per_s,
-                "bare_steps_per_s": self.bare_steps_per_s, "eval_vs_bare": self.eval_vs_bare}
+                "bare_steps_per_s": self.bare_steps_per_s, "eval_vs_bare": self.eval_vs_bare,
+                "evaluator": self.evaluator}
 
 
 def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | None = None,
-                     trials: int | None = None) -> EvolveBenchResult:
+                     trials: int | None = None, evaluator: str | None = None) -> EvolveBenchResult:
     """Time one GA population's evaluation against the bare loop, side by side.
 
     - evaluation: ``trials`` ten-second trials of slightly perturbed ZMP gaits
-      (all of which walk) through the ``threaded`` evaluator, as ``zmpgait
-      evolve`` runs them: decoding, ZMP planning, IK, rollout, metrics;
+      (all of which walk) through ``evaluator`` (default: the one ``zmpgait
+      evolve`` uses), as evolution runs them: decoding, ZMP planning, IK,
+      rollout, metrics;
     - bare: the same number of trials' steps as ``threads`` Python threads of
       ``mj_step`` loops (the binding releases the GIL), nothing recorded.
 
@@ -218,7 +221,8 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
     x0 = genome.encode(genome.seed)
     gaits = [genome.decode(x0 + rng.uniform(-1.0, 1.0, x0.size)) for _ in range(trials)]
     seeds = list(range(trials))
-    evaluator = make_evaluator("threaded", cfg, EvolveConfig().metrics, threads)
+    name = evaluator or EvolveConfig().run.evaluator
+    evaluator = make_evaluator(name, cfg, EvolveConfig().metrics, threads)
     with Simulator(nthread=0) as single:
         planner = ZmpTrot(zmp_trot(), single.robot)
         ctrl = single.controls(planner, cfg)
@@ -266,6 +270,7 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
         eval_steps_per_s=statistics.median(r[1] for r in rows),
         bare_steps_per_s=statistics.median(r[2] for r in rows),
         eval_vs_bare=statistics.median(r[1] / r[2] for r in rows),
+        evaluator=name,
     )
 
 
@@ -276,7 +281,7 @@ def format_evolve_bench(r: EvolveBenchResult) -> str:
     return "\n".join([
         f"population of {r.trials} trials x {r.steps_per_trial} steps on {r.threads} threads, "
         f"medians of {r.repeats} rounds",
-        f"{'evaluation (threaded evaluator)':34s}{r.eval_steps_per_s:12,.0f} steps/s"
+        f"{f'evaluation ({r.evaluator} evaluator)':34s}{r.eval_steps_per_s:12,.0f} steps/s"
         f"  {r.trials_per_s:6.1f} trials/s",
         f"{'bare mj_step loops, all cores':34s}{r.bare_steps_per_s:12,.0f} steps/s",
         f"{'1000 trials take':34s}{r.seconds_per_1000_trials:12.1f} s  (target < 90 s: {met})",

@@ -240,6 +240,8 @@ def bench(
     repeats: Annotated[int, typer.Option(min=1, help="rounds; medians are reported")] = 9,
     duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
     threads: Annotated[int | None, typer.Option(help="batch threads (default: all cores)")] = None,
+    evaluator: Annotated[str | None, typer.Option(
+        help="with --evolve: process, threaded or serial (default: evolve's)")] = None,
 ) -> None:
     """Time a bare mj_step loop, one trial, and a batch of trials, side by side.
 
@@ -249,7 +251,8 @@ def bench(
 
     with user_errors():
         if evolve_bench:
-            r = b.run_evolve_bench(duration=duration, repeats=repeats, threads=threads)
+            r = b.run_evolve_bench(duration=duration, repeats=repeats, threads=threads,
+                                   evaluator=evaluator)
             text = b.format_evolve_bench(r)
         else:
             r = b.run_bench(duration=duration, repeats=repeats, threads=threads)

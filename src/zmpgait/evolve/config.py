@@ -35,7 +35,8 @@ class RunConfig:
         preset: the seed gait's preset ("" = ``zmp-trot`` or ``trot``).
         free: names of the free genes (empty = every gene of the genome).
         seed: seed of the GA and of every trial's camera noise.
-        evaluator: ``serial``, ``threaded`` or ``process``.
+        evaluator: ``process`` (default), ``threaded`` or ``serial``; all give
+            bit-identical fitnesses.
         threads: cores to use (0 = all).
     """
 
@@ -43,7 +44,7 @@ class RunConfig:
     preset: str = ""
     free: tuple[str, ...] = ()
     seed: int = 0
-    evaluator: str = "threaded"
+    evaluator: str = "process"
     threads: int = 0
 
     def __post_init__(self) -> None:
