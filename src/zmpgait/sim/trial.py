@@ -46,7 +46,9 @@ class TrialConfig:
         camera_noise_mm: std of the camera's position noise [mm] (default 2 mm,
             an overhead camera over a 6 m field at ~3 mm per pixel).
         camera_noise_deg: std of the camera's heading noise [deg].
-        seed: seed of the camera noise.
+        start_yaw_deg: std of a random start heading [deg] (0: facing +x).
+        start_joint_deg: std of random offsets of the start joint angles [deg].
+        seed: seed of the camera noise and the start perturbation.
     """
 
     duration: float = 10.0
@@ -55,13 +57,16 @@ class TrialConfig:
     camera_rate: float = 30.0
     camera_noise_mm: float = 2.0
     camera_noise_deg: float = 1.0
+    start_yaw_deg: float = 0.0
+    start_joint_deg: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("duration", 0.1, 600.0), ("settle", 0.0, 10.0),
                              ("ramp", 0.0, 10.0), ("camera_rate", 1.0, 125.0),
                              ("camera_noise_mm", 0.0, 100.0),
-                             ("camera_noise_deg", 0.0, 45.0)):
+                             ("camera_noise_deg", 0.0, 45.0), ("start_yaw_deg", 0.0, 180.0),
+                             ("start_joint_deg", 0.0, 10.0)):
             v = getattr(self, name)
             if not lo <= v <= hi:
                 raise ValueError(f"trial.{name} = {v} is outside [{lo}, {hi}]")
@@ -163,13 +168,27 @@ class Simulator:
         # Gait clock starts with the ramp so that every trial starts in phase 0.
         return planner.joint_targets(np.maximum(t - cfg.settle, 0.0), amp)
 
-    def initial_state(self, planner: Planner, q_stand: NDArray) -> NDArray:
-        """Full-physics state: standing pose, paws 1 mm above the ground."""
+    def initial_state(self, planner: Planner, q_stand: NDArray,
+                      cfg: TrialConfig | None = None, seed: int = 0) -> NDArray:
+        """Full-physics state: standing pose, paws 1 mm above the ground.
+
+        With ``cfg.start_yaw_deg`` or ``cfg.start_joint_deg``, the heading and
+        the joint angles are perturbed with random numbers drawn from ``seed``
+        (streams separate from the camera noise).
+        """
         d = self._setup_data
         mujoco.mj_resetData(self.model, d)
+        yaw, dq = 0.0, np.zeros_like(q_stand)
+        if cfg is not None and (cfg.start_yaw_deg > 0 or cfg.start_joint_deg > 0):
+            rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+            yaw = math.radians(cfg.start_yaw_deg) * rng.normal()
+            dq = math.radians(cfg.start_joint_deg) * rng.normal(size=q_stand.shape)
         d.qpos[:3] = (0.0, 0.0, planner.pose.height + 0.001)
-        d.qpos[3:7] = _pitch_quat(planner.pose.pitch)
-        d.qpos[7:] = q_stand
+        quat = np.empty(4)
+        mujoco.mju_mulQuat(quat, np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]),
+                           _pitch_quat(planner.pose.pitch))
+        d.qpos[3:7] = quat
+        d.qpos[7:] = q_stand + dq
         d.ctrl[:] = q_stand
         state = np.empty(self.nstate)
         mujoco.mj_getState(self.model, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -209,7 +228,7 @@ class Simulator:
                     results[i] = TrialFailure(f"infeasible: {exc}")
                     continue
                 seed = cfg.seed if seeds is None else int(seeds[i])
-                batch.append((i, ctrl, self.initial_state(planner, ctrl[0]), seed))
+                batch.append((i, ctrl, self.initial_state(planner, ctrl[0], cfg, seed), seed))
             if not batch:
                 continue
             nstep = batch[0][1].shape[0] * self.n_sub
