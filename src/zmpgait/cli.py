@@ -218,6 +218,65 @@ def format_summary(s: dict, out: Path) -> str:
     return "\n".join(lines)
 
 
+experiment_app = typer.Typer(no_args_is_help=True,
+                             help="The paper's experiments, one run folder each.")
+app.add_typer(experiment_app, name="experiment")
+
+
+@experiment_app.command("learning")
+def experiment_learning(
+    out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/learning"),
+    seeds: Annotated[int, typer.Option(min=1, help="seeds 0..N-1 per genome")] = 3,
+    population: Annotated[int, typer.Option(help="population size M")] = 24,
+    generations: Annotated[int, typer.Option(help="generation limit")] = 25,
+    force: Annotated[bool, typer.Option(help="start every run over")] = False,
+) -> None:
+    """Fig. 4: ZMP and kinematic genomes, same GA and budget, several seeds."""
+    from zmpgait.experiments.learning import LearningConfig, run_learning
+
+    with user_errors():
+        d = run_learning(LearningConfig(seeds=tuple(range(seeds)), population=population,
+                                        generations=generations), out, force=force)
+    for genome, g in d["genomes"].items():
+        typer.echo(f"{genome:10s} best fitness over {seeds} seeds: median "
+                   f"{g['best_fitness_median']:.1f} (range {g['best_fitness_min']:.1f} to "
+                   f"{g['best_fitness_max']:.1f}); best gait -> {out}/best_{genome}.toml")
+    typer.echo(f"wrote {out}/learning.json and learning_curves.png")
+
+
+@experiment_app.command("psd")
+def experiment_psd(
+    out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/psd"),
+    speed: Annotated[float, typer.Option(help="target measured speed [mm/s]")] = 310.0,
+    gaits_from: Annotated[Path | None, typer.Option(
+        "--from", help="a learning experiment folder (its best_zmp.toml and "
+        "best_kinematic.toml); default: the zmp-trot and trot presets")] = None,
+    trials: Annotated[int, typer.Option(min=1, help="repeated trials per gait")] = 10,
+    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+) -> None:
+    """Fig. 5: accelerometer spectra of both gaits at one measured speed."""
+    from zmpgait.experiments.psd import PsdConfig, run_psd
+    from zmpgait.gait.io import load_gait
+    from zmpgait.gait.presets import preset as get_preset
+
+    with user_errors():
+        if gaits_from is not None:
+            gaits = {g: load_gait(gaits_from / f"best_{g}.toml") for g in ("zmp", "kinematic")}
+        else:
+            gaits = {"zmp": get_preset("zmp-trot"), "kinematic": get_preset("trot")}
+        r = run_psd(gaits, PsdConfig(speed=speed, trials=trials, duration=duration), out)
+    for name, g in r["gaits"].items():
+        typer.echo(f"{name:10s} at {g['matched_speed_mm_s']:.1f} mm/s "
+                   f"(command search: {len(g['search'])} trials); band power "
+                   f"{r['config']['band'][0]:g}-{r['config']['band'][1]:g} Hz, magnitude: "
+                   f"{g['band_mean'][3]:.3f} ± {g['band_std'][3]:.3f} (m/s²)²; total "
+                   f"{g['total_mean'][3]:.3f} ± {g['total_std'][3]:.3f}")
+    if "ratio" in r:
+        typer.echo(f"band-power ratio {r['ratio']['of']} (x, y, z, magnitude): "
+                   + ", ".join(f"{v:.2f}" for v in r["ratio"]["band_of_means"]))
+    typer.echo(f"wrote {out}/psd.json, psd.npz, psd.png")
+
+
 @app.command("plot")
 def plot_run(
     run_dir: Annotated[Path, typer.Argument(help="an evolution run folder")],

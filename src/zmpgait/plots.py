@@ -236,3 +236,72 @@ def plot_learning_curve(run_dir: str | Path, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_learning_curves(data_path: str | Path, path: str | Path) -> Path:
+    """Fig. 4 for several seeds and both genomes, from ``learning.json``.
+
+    Per genome: the median over seeds of the best and of the mean fitness per
+    generation, shaded between the lowest and highest seed.
+    """
+    import json
+
+    data = json.loads(Path(data_path).read_text())
+    fig, ax = plt.subplots(figsize=(8.5, 5), constrained_layout=True)
+    colours = {"zmp": "C0", "kinematic": "C1"}
+    for genome, d in data["genomes"].items():
+        runs = d["runs"]
+        n = min(len(r["generations"]) for r in runs)
+        g = np.arange(n)
+        for key, style, alpha in (("best", "-", 0.2), ("mean", "--", 0.1)):
+            v = np.array([[row[key] for row in r["generations"][:n]] for r in runs])
+            ax.plot(g, np.median(v, axis=0), style, color=colours.get(genome),
+                    label=f"{genome}: {key} (median of {len(runs)} seeds)")
+            ax.fill_between(g, v.min(axis=0), v.max(axis=0), color=colours.get(genome),
+                            alpha=alpha, lw=0)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness  v − δ − σ − μ")
+    ax.set_title(f"learning curves, population {data['population']}, shaded: range over seeds")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_psd(run_dir: str | Path, path: str | Path) -> Path:
+    """Fig. 5 from ``psd.npz`` and ``psd.json``: accelerometer PSD per axis.
+
+    Each gait's mean spectrum over its trials, shaded between the lowest and
+    highest trial; the band of the band-power table is marked.
+    """
+    import json
+
+    from zmpgait.experiments.psd import AXES
+
+    run_dir = Path(run_dir)
+    data = np.load(run_dir / "psd.npz")
+    info = json.loads((run_dir / "psd.json").read_text())
+    f = data["f"]
+    band = info["config"]["band"]
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    for k, (ax, axis) in enumerate(zip(axes.flat, AXES, strict=True)):
+        for i, (name, g) in enumerate(info["gaits"].items()):
+            p = data[f"psd_{name}"][:, k, :]
+            ax.semilogy(f, p.mean(axis=0), color=f"C{i}",
+                        label=f"{name} at {g['matched_speed_mm_s']:.0f} mm/s "
+                              f"(band {g['band_mean'][k]:.2f} ± {g['band_std'][k]:.2f})")
+            ax.fill_between(f, p.min(axis=0), p.max(axis=0), color=f"C{i}", alpha=0.2, lw=0)
+        ax.axvspan(*band, color="0.92", zorder=0)
+        ax.set_title(f"accelerometer {axis}")
+        ax.set_ylabel("PSD [(m/s²)²/Hz]")
+        ax.legend(fontsize=7.5, loc="upper right")
+    for ax in axes[1]:
+        ax.set_xlabel("frequency [Hz]")
+    ratio = info.get("ratio")
+    extra = (f"; band power {ratio['of']}: magnitude {ratio['band_of_means'][3]:.2f}"
+             if ratio else "")
+    fig.suptitle(f"body acceleration spectra, {len(next(iter(info['gaits'].values()))['trials'])}"
+                 f" trials per gait, band {band[0]:g}-{band[1]:g} Hz shaded{extra}")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -177,8 +177,9 @@ class Evolution:
             self._last_logged = self.ga.generation
         for path, size in ((self.individuals, state["individuals_bytes"]),
                            (self.generations_log, state["generations_bytes"])):
-            with open(path, "r+b") as f:
-                f.truncate(size)
+            if path.stat().st_size != size:  # lines written after the checkpoint
+                with open(path, "r+b") as f:
+                    f.truncate(size)
 
     def _save_checkpoint(self, ind_bytes: int, gen_bytes: int) -> None:
         state = {"version": CHECKPOINT_VERSION, "ga": self.ga.state_dict(),

@@ -1,0 +1,89 @@
+"""Fig. 4: learning curves of the ZMP and the kinematic genome, several seeds.
+
+Both genomes are evolved with the same GA, population and generation limit
+(so the same number of children per generation), one run folder per genome
+and seed under the experiment folder; ``learning.json`` gathers the
+per-generation statistics and each run's best, ``best_zmp.toml`` and
+``best_kinematic.toml`` keep the best gait of each genome over all seeds for
+the experiments that follow.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zmpgait.evolve.config import EvolveConfig
+from zmpgait.evolve.run import Evolution, atomic_write, read_generations
+
+GENOMES = ("zmp", "kinematic")
+
+
+@dataclasses.dataclass(frozen=True)
+class LearningConfig:
+    """Scale of the learning-curve experiment."""
+
+    seeds: tuple[int, ...] = (0, 1, 2)
+    population: int = 24
+    generations: int = 25
+    evolve: EvolveConfig = dataclasses.field(default_factory=EvolveConfig)
+
+
+def run_learning(cfg: LearningConfig, out: str | Path, force: bool = False) -> dict[str, Any]:
+    """Evolve every genome for every seed, then gather and plot.
+
+    A run folder that already holds the same config is resumed (a finished
+    one is only re-summarised), so an interrupted experiment continues where
+    it stopped; ``force`` starts every run over.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for genome in GENOMES:
+        for seed in cfg.seeds:
+            run_cfg = cfg.evolve.with_overrides(genome=genome, seed=seed,
+                                                population=cfg.population,
+                                                generations=cfg.generations)
+            folder = out / f"{genome}-seed{seed}"
+            cfg_file = folder / "config.toml"
+            same = cfg_file.exists() and cfg_file.read_text() == run_cfg.to_toml()
+            if same and not force:
+                Evolution.resume(folder).run()
+            else:
+                Evolution(run_cfg, folder, force=True).run()
+    return gather(out, cfg)
+
+
+def gather(out: str | Path, cfg: LearningConfig) -> dict[str, Any]:
+    """``learning.json``, the best gaits and ``learning_curves.png`` from the runs."""
+    from zmpgait.plots import plot_learning_curves
+
+    out = Path(out)
+    data: dict[str, Any] = {"seeds": list(cfg.seeds), "population": cfg.population,
+                            "generations": cfg.generations, "genomes": {}}
+    for genome in GENOMES:
+        runs = []
+        for seed in cfg.seeds:
+            folder = out / f"{genome}-seed{seed}"
+            summary = json.loads((folder / "summary.json").read_text())
+            runs.append({"seed": seed, "folder": folder.name,
+                         "generations": read_generations(folder),
+                         "best_fitness": summary["best_fitness"],
+                         "best_speed_mm_s": summary["best_speed_mm_s"],
+                         "seed_fitness": summary["seed_fitness"],
+                         "trials": summary["trials"]})
+        best = max(runs, key=lambda r: r["best_fitness"])
+        shutil.copyfile(out / best["folder"] / "best_gait.toml", out / f"best_{genome}.toml")
+        fit = np.array([r["best_fitness"] for r in runs])
+        data["genomes"][genome] = {
+            "runs": runs, "best_of_seeds": best["folder"],
+            "best_fitness_median": float(np.median(fit)),
+            "best_fitness_min": float(fit.min()), "best_fitness_max": float(fit.max()),
+        }
+    atomic_write(out / "learning.json", json.dumps(data, indent=1) + "\n")
+    plot_learning_curves(out / "learning.json", out / "learning_curves.png")
+    return data

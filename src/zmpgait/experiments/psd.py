@@ -1,0 +1,185 @@
+"""Fig. 5: acceleration spectra of the ZMP and the kinematic gait at one speed.
+
+Both gaits are first brought to the same *measured* speed by their step
+length (a secant search on the speed command, each step a deterministic
+trial, reporting the speed it reached); then each walks ``trials`` seeded
+trials (small random start heading and joint offsets, so the trials differ)
+and the body accelerometer's power spectral density is estimated with
+Welch's method (scipy) for each axis and for the magnitude. Band power is
+the PSD integrated over the band; the table gives its mean and standard
+deviation over trials and the ratio ZMP / kinematic.
+
+Data first: ``psd.npz`` (frequencies, every trial's spectra) and ``psd.json``
+(search history, speeds, band powers); ``psd.png`` is drawn from them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.signal import welch
+
+from zmpgait.evolve.run import atomic_write
+from zmpgait.gait.params import GaitParams, Locus, ParameterError, field_bounds
+from zmpgait.metrics import MetricsConfig, measure
+from zmpgait.sim.trace import Trace
+from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
+from zmpgait.walk import make_planner
+
+AXES = ("x", "y", "z", "magnitude")
+
+
+@dataclasses.dataclass(frozen=True)
+class PsdConfig:
+    """Settings of the spectra experiment.
+
+    Attributes:
+        speed: target measured speed [mm/s].
+        tolerance: accepted relative speed error (the search aims at a fifth of it).
+        max_search: most trials the speed search may use per gait.
+        trials: repeated trials per gait.
+        duration: walking time per trial [s].
+        start_yaw_deg, start_joint_deg: start perturbation of the repeated trials.
+        band: frequency band of the band power [Hz].
+        nperseg: Welch segment length [samples of 8 ms].
+    """
+
+    speed: float = 310.0
+    tolerance: float = 0.05
+    max_search: int = 8
+    trials: int = 5
+    duration: float = 10.0
+    start_yaw_deg: float = 2.0
+    start_joint_deg: float = 1.0
+    band: tuple[float, float] = (1.0, 15.0)
+    nperseg: int = 256
+
+    def __post_init__(self) -> None:
+        if not 50.0 <= self.speed <= 1000.0:
+            raise ValueError(f"psd.speed = {self.speed} mm/s is outside [50, 1000]")
+        if not 0.0 < self.tolerance <= 0.5:
+            raise ValueError(f"psd.tolerance = {self.tolerance} is outside (0, 0.5]")
+        if self.trials < 1 or self.max_search < 2:
+            raise ValueError("psd.trials must be >= 1 and psd.max_search >= 2")
+
+
+def _walk(sim: Simulator, gait: GaitParams, cfg: TrialConfig, seed: int) -> Trace:
+    out = sim.run([make_planner(gait, sim.robot)], cfg, [seed])[0]
+    if isinstance(out, TrialFailure):
+        raise ParameterError(f"gait {gait.name!r} cannot walk at this speed: {out.reason}")
+    return out
+
+
+def _command(gait: GaitParams, speed: float) -> GaitParams:
+    """``gait`` commanded to ``speed`` [mm/s], the step length kept in bounds."""
+    b = field_bounds(Locus)["step_length"]
+    step = float(np.clip(speed * gait.timing.period, b.low, b.high))
+    return dataclasses.replace(gait, locus=dataclasses.replace(gait.locus, step_length=step))
+
+
+def match_speed(sim: Simulator, gait: GaitParams, cfg: PsdConfig
+                ) -> tuple[GaitParams, float, list[dict[str, float]]]:
+    """Secant search on the speed command until the measured speed is on target.
+
+    Returns:
+        (gait at the found command, measured speed [mm/s], search history).
+
+    Raises:
+        ParameterError: the target is not reached within the tolerance.
+    """
+    trial = TrialConfig(duration=cfg.duration)
+    history: list[dict[str, float]] = []
+
+    def measured(command: float) -> float:
+        g = _command(gait, command)
+        m = measure(_walk(sim, g, trial, 0), g.timing.period, MetricsConfig(cop_support=False))
+        if m.fell:
+            raise ParameterError(f"gait {gait.name!r} falls when commanded {command:.0f} mm/s")
+        history.append({"command_mm_s": command, "measured_mm_s": m.speed_mm_s})
+        return m.speed_mm_s
+
+    c0 = cfg.speed
+    v0 = measured(c0)
+    c1 = c0 * cfg.speed / v0
+    v1 = measured(c1)
+    while abs(v1 - cfg.speed) > 0.2 * cfg.tolerance * cfg.speed and len(history) < cfg.max_search:
+        slope = (v1 - v0) / (c1 - c0) if c1 != c0 else v1 / c1
+        c0, v0 = c1, v1
+        c1 = c1 + (cfg.speed - v1) / (slope if abs(slope) > 1e-3 else 1.0)
+        v1 = measured(c1)
+    best = min(history, key=lambda h: abs(h["measured_mm_s"] - cfg.speed))
+    if abs(best["measured_mm_s"] - cfg.speed) > cfg.tolerance * cfg.speed:
+        raise ParameterError(
+            f"gait {gait.name!r} reached {best['measured_mm_s']:.0f} mm/s at best, not "
+            f"{cfg.speed:.0f} mm/s within {100 * cfg.tolerance:.0f} %")
+    return _command(gait, best["command_mm_s"]), best["measured_mm_s"], history
+
+
+def accel_psd(trace: Trace, start: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD of the accelerometer from ``start`` on: (f [Hz], (4, nf) [(m/s²)²/Hz])."""
+    a = trace.accel[trace.t >= start]
+    signals = np.column_stack([a, np.linalg.norm(a, axis=1)]).T
+    f, p = welch(signals, fs=1.0 / trace.frame, nperseg=min(nperseg, a.shape[0]),
+                 detrend="constant", axis=-1)
+    return f, p
+
+
+def band_power(f: np.ndarray, p: np.ndarray, band: tuple[float, float]) -> np.ndarray:
+    """PSD integrated over ``band`` [(m/s²)²], per row of ``p``."""
+    sel = (f >= band[0]) & (f <= band[1])
+    return np.trapezoid(p[..., sel], f[sel], axis=-1)
+
+
+def run_psd(gaits: dict[str, GaitParams], cfg: PsdConfig, out: str | Path) -> dict[str, Any]:
+    """Match the speeds, walk the repeated trials, write data and figure."""
+    from zmpgait.plots import plot_psd
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    result: dict[str, Any] = {"config": dataclasses.asdict(cfg), "gaits": {}}
+    spectra: dict[str, np.ndarray] = {}
+    freqs = None
+    with Simulator() as sim:
+        for name, gait in gaits.items():
+            matched, speed, history = match_speed(sim, gait, cfg)
+            trial = TrialConfig(duration=cfg.duration, start_yaw_deg=cfg.start_yaw_deg,
+                                start_joint_deg=cfg.start_joint_deg)
+            seeds = list(range(1, cfg.trials + 1))
+            traces = sim.run([make_planner(matched, sim.robot) for _ in seeds], trial, seeds)
+            per_trial, speeds, psds = [], [], []
+            for tr in traces:
+                if isinstance(tr, TrialFailure):
+                    raise ParameterError(f"gait {name!r}: {tr.reason}")
+                m = measure(tr, matched.timing.period, MetricsConfig(cop_support=False))
+                f, p = accel_psd(tr, tr.walk_start + 0.5, cfg.nperseg)
+                freqs = f
+                psds.append(p)
+                speeds.append(m.speed_mm_s)
+                per_trial.append({"band": band_power(f, p, cfg.band).tolist(),
+                                  "total": band_power(f, p, (0.0, f[-1])).tolist(),
+                                  "fell": m.fell})
+            spectra[name] = np.stack(psds)
+            band = np.array([t["band"] for t in per_trial])
+            total = np.array([t["total"] for t in per_trial])
+            result["gaits"][name] = {
+                "gait": matched.to_dict(), "search": history, "matched_speed_mm_s": speed,
+                "trial_speeds_mm_s": speeds, "trials": per_trial,
+                "band_mean": band.mean(axis=0).tolist(), "band_std": band.std(axis=0).tolist(),
+                "total_mean": total.mean(axis=0).tolist(),
+                "total_std": total.std(axis=0).tolist(),
+            }
+    names = list(gaits)
+    if len(names) == 2:
+        a, b = (np.array([t["band"] for t in result["gaits"][n]["trials"]]) for n in names)
+        ratio = a / b
+        result["ratio"] = {"of": f"{names[0]} / {names[1]}",
+                           "band_of_means": (a.mean(0) / b.mean(0)).tolist(),
+                           "band_min": ratio.min(0).tolist(), "band_max": ratio.max(0).tolist()}
+    np.savez(out / "psd.npz", f=freqs, **{f"psd_{n}": s for n, s in spectra.items()})
+    atomic_write(out / "psd.json", json.dumps(result, indent=1) + "\n")
+    plot_psd(out, out / "psd.png")
+    return result

@@ -1,0 +1,64 @@
+"""The paper's experiments at a small scale: their outputs, checked for content."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.test_metrics import synthetic
+from zmpgait.evolve.config import EvolveConfig
+from zmpgait.experiments.learning import LearningConfig, run_learning
+from zmpgait.experiments.psd import PsdConfig, accel_psd, band_power, run_psd
+from zmpgait.gait.io import load_gait
+from zmpgait.gait.presets import trot, zmp_trot
+from zmpgait.sim.trial import TrialConfig
+
+
+def test_psd_of_a_sine_peaks_at_its_frequency_and_integrates_to_its_variance():
+    tr = synthetic(total=40.0, walk_start=0.0)
+    a = np.zeros((tr.t.size, 3))
+    a[:, 0] = 0.8 * np.sin(2 * np.pi * 7.0 * tr.t)  # 7 Hz, variance 0.32
+    a[:, 2] = 9.81
+    tr = synthetic(total=40.0, walk_start=0.0, accel=a)
+    f, p = accel_psd(tr, 0.0, 256)
+    assert p.shape == (4, f.size)
+    assert f[np.argmax(p[0])] == pytest.approx(7.0, abs=0.5)
+    assert band_power(f, p[0:1], (0.0, f[-1]))[0] == pytest.approx(0.32, rel=0.05)
+    assert band_power(f, p[2:3], (0.0, f[-1]))[0] < 1e-12  # constant gravity: no power
+
+
+def test_psd_experiment_matches_speeds_and_reports_band_power(tmp_path):
+    cfg = PsdConfig(speed=300.0, trials=2, duration=4.0)
+    r = run_psd({"zmp": zmp_trot(), "kinematic": trot()}, cfg, tmp_path)
+    for g in r["gaits"].values():
+        assert abs(g["matched_speed_mm_s"] - 300.0) <= 0.05 * 300.0
+        assert len(g["search"]) >= 2 and len(g["trials"]) == 2
+        assert all(v > 0 for v in g["band_mean"]) and len(g["band_mean"]) == 4
+        assert g["trials"][0]["band"] != g["trials"][1]["band"]  # the trials differ
+    ratio = r["ratio"]["band_of_means"]
+    want = np.array(r["gaits"]["zmp"]["band_mean"]) / np.array(r["gaits"]["kinematic"]["band_mean"])
+    np.testing.assert_allclose(ratio, want)
+    data = np.load(tmp_path / "psd.npz")
+    assert data["psd_zmp"].shape == (2, 4, data["f"].size)
+    assert json.loads((tmp_path / "psd.json").read_text())["config"]["speed"] == 300.0
+    assert (tmp_path / "psd.png").stat().st_size > 20_000
+
+
+def test_learning_experiment_runs_both_genomes_and_keeps_their_best(tmp_path):
+    evolve = EvolveConfig(trial=TrialConfig(duration=2.0))
+    cfg = LearningConfig(seeds=(0, 1), population=6, generations=2, evolve=evolve)
+    d = run_learning(cfg, tmp_path)
+    assert set(d["genomes"]) == {"zmp", "kinematic"}
+    for genome, g in d["genomes"].items():
+        assert [r["seed"] for r in g["runs"]] == [0, 1]
+        for r in g["runs"]:
+            assert [row["generation"] for row in r["generations"]] == [0, 1, 2]
+            assert r["best_fitness"] >= r["seed_fitness"]
+        best = load_gait(tmp_path / f"best_{genome}.toml")
+        assert best.planner == genome
+        assert g["best_fitness_max"] == max(r["best_fitness"] for r in g["runs"])
+    assert (tmp_path / "learning_curves.png").stat().st_size > 20_000
+    # a second call finds the runs complete and only gathers again
+    before = (tmp_path / "zmp-seed0" / "individuals.jsonl").stat().st_mtime_ns
+    run_learning(cfg, tmp_path)
+    assert (tmp_path / "zmp-seed0" / "individuals.jsonl").stat().st_mtime_ns == before
