@@ -1,4 +1,4 @@
-"""The world the robot walks in: a carpet floor, lights and cameras.
+"""The world the robot walks in: a carpet floor, optional sticks, lights, cameras.
 
 Kept apart from the robot (:mod:`zmpgait.robot.mjcf`): :func:`scene_mjcf`
 adds a world to a robot document; :func:`build_model` compiles the pair.
@@ -6,6 +6,7 @@ adds a world to a robot document; :func:`build_model` compiles the pair.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -13,6 +14,7 @@ import mujoco
 
 from zmpgait.robot.ers7 import RobotDescription, ers7
 from zmpgait.robot.mjcf import ROBOT_CONTYPE, WORLD_CONTYPE, _sub, robot_mjcf, to_xml
+from zmpgait.terrain import StickField, stick_layout
 
 
 @dataclass(frozen=True)
@@ -28,6 +30,8 @@ class World:
         torsional_friction: [m], MuJoCo's second friction coefficient.
         rolling_friction: [m], MuJoCo's third friction coefficient.
         timestep: physics step [s]; divides the 8 ms motion frame.
+        sticks: a stick field on the carpet (:mod:`zmpgait.terrain`), or None.
+        terrain_seed: the seed its layout is drawn from.
     """
 
     name: str = "carpet"
@@ -35,6 +39,8 @@ class World:
     torsional_friction: float = 0.005
     rolling_friction: float = 0.0001
     timestep: float = 0.002
+    sticks: StickField | None = None
+    terrain_seed: int = 0
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.friction <= 3.0:
@@ -72,6 +78,18 @@ def scene_mjcf(robot: RobotDescription, world: World) -> ET.Element:
          friction=f"{world.friction:.12g} {world.torsional_friction:.12g} "
          f"{world.rolling_friction:.12g}",
          contype=WORLD_CONTYPE, conaffinity=ROBOT_CONTYPE, priority=1)
+    if world.sticks is not None:
+        _sub(asset, "material", name="wood", rgba="0.62 0.45 0.27 1")
+        for i, (x, y, yaw, r, half) in enumerate(stick_layout(world.sticks, world.terrain_seed)):
+            # a cylinder's axis is its z: turn it onto the y axis, then by yaw
+            c, s_ = math.cos(yaw / 2), math.sin(yaw / 2)
+            q = (c * math.cos(math.pi / 4), c * math.sin(math.pi / 4),
+                 s_ * math.sin(math.pi / 4), s_ * math.cos(math.pi / 4))
+            _sub(body, "geom", name=f"stick{i}", type="cylinder", size=f"{r:.12g} {half:.12g}",
+                 pos=f"{x:.12g} {y:.12g} {r:.12g}", quat=" ".join(f"{v:.12g}" for v in q),
+                 material="wood", friction=f"{world.friction:.12g} {world.torsional_friction:.12g}"
+                 f" {world.rolling_friction:.12g}", contype=WORLD_CONTYPE,
+                 conaffinity=ROBOT_CONTYPE, priority=1)
     trunk = body.find("body")
     assert trunk is not None
     _sub(trunk, "camera", name="track", mode="trackcom", pos="0.25 -0.55 0.25",

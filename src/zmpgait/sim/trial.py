@@ -197,7 +197,8 @@ class Simulator:
     # -- running ------------------------------------------------------------
     def run(self, planners: Sequence[Planner | Callable[[], Planner]], cfg: TrialConfig,
             seeds: Sequence[int] | None = None,
-            post: Callable[[int, Trace], Any] | None = None) -> list[Any]:
+            post: Callable[[int, Trace], Any] | None = None,
+            worlds: Sequence[World] | None = None) -> list[Any]:
         """Run one trial per planner; results in the same order.
 
         Args:
@@ -210,6 +211,9 @@ class Simulator:
             post: applied to each finished trace as ``post(index, trace)``,
                 also overlapping the next chunk's rollout; its result is what
                 the list holds.
+            worlds: one world per planner (e.g. stick layouts drawn from
+                per-trial seeds); each must compile to a model of the same
+                sizes as this simulator's (same stick count).
 
         Trials go in chunks of ``self.chunk``; while one chunk rolls out, the
         next one's controls are computed and the previous one's traces taken.
@@ -236,9 +240,11 @@ class Simulator:
             for k, (_, c, _, _) in enumerate(batch):
                 ctrl[k].reshape(c.shape[0], self.n_sub, -1)[:] = c[:, None, :]
             x0 = np.stack([x for _, _, x, _ in batch])
+            models = (self.model if worlds is None
+                      else [self._model_of(worlds[i]) for i, _, _, _ in batch])
             if running is not None:
                 running[0].result()
-            future = self._runner.submit(self._pool.rollout, self.model, self._datas, x0, ctrl,
+            future = self._runner.submit(self._pool.rollout, models, self._datas, x0, ctrl,
                                          state=state, sensordata=sensordata)
             if running is not None:
                 self._collect(running, cfg, results, post)
@@ -254,6 +260,17 @@ class Simulator:
         for k, (i, frame_ctrl, _, seed) in enumerate(batch):
             trace = self._trace(state[k], sensordata[k], frame_ctrl, cfg, seed)
             results[i] = trace if post is None else post(i, trace)
+
+    def _model_of(self, world: World) -> mujoco.MjModel:
+        """The compiled model of ``world``, checked to match this simulator's sizes."""
+        if world == self.world:
+            return self.model
+        model = build_model(self.robot, world)
+        if (model.ngeom, model.nq, model.nsensordata) != (
+                self.model.ngeom, self.model.nq, self.model.nsensordata):
+            raise ValueError(f"world {world.name!r} does not match the simulator's model sizes "
+                             "(a stick field needs the same max_sticks in every world)")
+        return model
 
     def run_one(self, planner: Planner, cfg: TrialConfig) -> Trace | TrialFailure:
         return self.run([planner], cfg)[0]
