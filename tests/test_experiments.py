@@ -62,3 +62,25 @@ def test_learning_experiment_runs_both_genomes_and_keeps_their_best(tmp_path):
     before = (tmp_path / "zmp-seed0" / "individuals.jsonl").stat().st_mtime_ns
     run_learning(cfg, tmp_path)
     assert (tmp_path / "zmp-seed0" / "individuals.jsonl").stat().st_mtime_ns == before
+
+
+def test_terrain_experiment_tables_and_diameter_sweep(tmp_path):
+    from zmpgait.experiments.terrain import TerrainConfig, run_terrain
+    from zmpgait.terrain import StickField
+
+    cfg = TerrainConfig(speeds=(300.0,), trials=3, diameters=(2.0, 9.0), diameter_trials=2,
+                        field=StickField(extent=800.0))
+    r = run_terrain({"zmp": zmp_trot(), "kinematic": trot()}, cfg, tmp_path)
+    for g in r["gaits"].values():
+        (row,) = g["table1"]
+        assert abs(row["measured_on_flat_mm_s"] - 300.0) <= 15.0
+        assert row["trials"] == 3 and row["full"] + row["partial"] <= 3
+        lo, hi = row["wilson95"]
+        assert 0.0 <= lo <= row["rate"] <= hi <= 1.0
+        assert {o["seed"] for o in row["outcomes"]} == {1, 2, 3}
+        assert all(0.0 <= o["progress"] <= 1.0 for o in row["outcomes"])
+        assert len(g["sparse_to_dense"]) == 1
+        assert [d["diameter_mm"] for d in g["diameters"]] == [2.0, 9.0]
+    md = (tmp_path / "terrain.md").read_text()
+    assert "| zmp | 300 mm/s" in md and "16/6 | 53.3 %" in md and "12/16 | 40.0 %" in md
+    assert (tmp_path / "terrain_diameter.png").stat().st_size > 15_000

@@ -277,6 +277,46 @@ def experiment_psd(
     typer.echo(f"wrote {out}/psd.json, psd.npz, psd.png")
 
 
+@experiment_app.command(
+    "terrain", context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+def experiment_terrain(
+    ctx: typer.Context,
+    out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/terrain"),
+    speeds: Annotated[list[float] | None, typer.Option(
+        help="speeds [mm/s]: --speeds 200 300 400")] = None,
+    trials: Annotated[int, typer.Option(min=1, help="trials per gait and speed")] = 30,
+    gaits_from: Annotated[Path | None, typer.Option(
+        "--from", help="a learning experiment folder (its best gaits); default: presets")]
+    = None,
+    diameter_trials: Annotated[int, typer.Option(min=0, help="trials per diameter (0: skip)")]
+    = 10,
+) -> None:
+    """Table 1: crossing stick fields, full and partial successes with Wilson intervals."""
+    from zmpgait.experiments.terrain import TerrainConfig, run_terrain
+    from zmpgait.gait.io import load_gait
+    from zmpgait.gait.presets import preset as get_preset
+
+    with user_errors():
+        extra = []
+        for arg in ctx.args:
+            try:
+                extra.append(float(arg))
+            except ValueError:
+                raise ParameterError(f"unexpected argument {arg!r}; speeds are numbers "
+                                     "[mm/s]") from None
+        chosen = tuple([*(speeds or []), *extra]) or (200.0, 300.0, 400.0)
+        if gaits_from is not None:
+            gaits = {g: load_gait(gaits_from / f"best_{g}.toml") for g in ("zmp", "kinematic")}
+        else:
+            gaits = {"zmp": get_preset("zmp-trot"), "kinematic": get_preset("trot")}
+        cfg = TerrainConfig(speeds=chosen, trials=trials, diameter_trials=diameter_trials,
+                            diameters=TerrainConfig().diameters if diameter_trials else ())
+        run_terrain(gaits, cfg, out)
+    typer.echo((out / "terrain.md").read_text())
+    typer.echo(f"wrote {out}/terrain.json, terrain.md"
+               + (", terrain_diameter.png" if diameter_trials else ""))
+
+
 @app.command("plot")
 def plot_run(
     run_dir: Annotated[Path, typer.Argument(help="an evolution run folder")],

@@ -305,3 +305,29 @@ def plot_psd(run_dir: str | Path, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_terrain_diameter(data_path: str | Path, path: str | Path) -> Path:
+    """Full-success rate against stick diameter, with Wilson 95 % intervals."""
+    import json
+
+    data = json.loads(Path(data_path).read_text())
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    for i, (name, g) in enumerate(data["gaits"].items()):
+        rows = g["diameters"]
+        d = np.array([r["diameter_mm"] for r in rows])
+        rate = np.array([r["rate"] for r in rows]) * 100
+        lo = np.array([r["wilson95"][0] for r in rows]) * 100
+        hi = np.array([r["wilson95"][1] for r in rows]) * 100
+        ax.errorbar(d + 0.08 * (i - 0.5), rate, yerr=[rate - lo, hi - rate], fmt="-o",
+                    capsize=3, color=f"C{i}", label=name)
+    cfg = data["config"]
+    ax.set_xlabel("stick diameter [mm]")
+    ax.set_ylabel("full crossings [%]")
+    ax.set_ylim(-5, 105)
+    ax.set_title(f"crossing a stick field at {cfg['diameter_speed']:.0f} mm/s, "
+                 f"{cfg['diameter_trials']} trials per point (Wilson 95 %)")
+    ax.legend()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -81,9 +81,14 @@ def _command(gait: GaitParams, speed: float) -> GaitParams:
     return dataclasses.replace(gait, locus=dataclasses.replace(gait.locus, step_length=step))
 
 
-def match_speed(sim: Simulator, gait: GaitParams, cfg: PsdConfig
+def match_speed(sim: Simulator, gait: GaitParams, speed: float, tolerance: float = 0.05,
+                max_search: int = 8, duration: float = 10.0
                 ) -> tuple[GaitParams, float, list[dict[str, float]]]:
     """Secant search on the speed command until the measured speed is on target.
+
+    Each step walks one deterministic ``duration``-second trial on ``sim``'s
+    world; the search stops within a fifth of ``tolerance`` or after
+    ``max_search`` trials, and keeps the closest.
 
     Returns:
         (gait at the found command, measured speed [mm/s], search history).
@@ -91,7 +96,8 @@ def match_speed(sim: Simulator, gait: GaitParams, cfg: PsdConfig
     Raises:
         ParameterError: the target is not reached within the tolerance.
     """
-    trial = TrialConfig(duration=cfg.duration)
+    cfg = _Search(speed, tolerance, max_search)
+    trial = TrialConfig(duration=duration)
     history: list[dict[str, float]] = []
 
     def measured(command: float) -> float:
@@ -117,6 +123,13 @@ def match_speed(sim: Simulator, gait: GaitParams, cfg: PsdConfig
             f"gait {gait.name!r} reached {best['measured_mm_s']:.0f} mm/s at best, not "
             f"{cfg.speed:.0f} mm/s within {100 * cfg.tolerance:.0f} %")
     return _command(gait, best["command_mm_s"]), best["measured_mm_s"], history
+
+
+@dataclasses.dataclass(frozen=True)
+class _Search:
+    speed: float
+    tolerance: float
+    max_search: int
 
 
 def accel_psd(trace: Trace, start: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
@@ -145,7 +158,8 @@ def run_psd(gaits: dict[str, GaitParams], cfg: PsdConfig, out: str | Path) -> di
     freqs = None
     with Simulator() as sim:
         for name, gait in gaits.items():
-            matched, speed, history = match_speed(sim, gait, cfg)
+            matched, speed, history = match_speed(sim, gait, cfg.speed, cfg.tolerance,
+                                                  cfg.max_search, cfg.duration)
             trial = TrialConfig(duration=cfg.duration, start_yaw_deg=cfg.start_yaw_deg,
                                 start_joint_deg=cfg.start_joint_deg)
             seeds = list(range(1, cfg.trials + 1))
