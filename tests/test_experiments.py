@@ -84,3 +84,25 @@ def test_terrain_experiment_tables_and_diameter_sweep(tmp_path):
     md = (tmp_path / "terrain.md").read_text()
     assert "| zmp | 300 mm/s" in md and "16/6 | 53.3 %" in md and "12/16 | 40.0 %" in md
     assert (tmp_path / "terrain_diameter.png").stat().st_size > 15_000
+
+
+def test_topspeed_experiment_respects_its_limits(tmp_path):
+    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
+
+    cfg = TopSpeedConfig(population=6, generations=2, repeats=2, check_trials=3, duration=4.0)
+    r = run_topspeed(zmp_trot(), trot(), cfg, tmp_path)
+    lim = r["limits"]
+    assert abs(r["reference"]["measured_speed_mm_s"] - 310.0) <= 0.05 * 310.0
+    rows = [json.loads(line) for line in (tmp_path / "evolve" / "individuals.jsonl").open()]
+    for row in rows:  # every valid individual kept the limits in its mean
+        if row["valid"]:
+            assert row["metrics"]["accel_change"] <= lim["accel_change"]
+            assert row["metrics"]["frame_loss"] <= lim["frame_loss"]
+            assert row["fitness"] == row["speed_mm_s"] and row["metrics"]["repeats"] == 2
+        else:
+            assert row["reason"]
+    best = r["best"]
+    assert best["trials"] == 3 and best["speed_mm_s_mean"] is not None
+    assert r["evolution"]["best_fitness"] >= r["evolution"]["seed_fitness"]
+    md = (tmp_path / "topspeed.md").read_text()
+    assert "455" in md and "410" in md

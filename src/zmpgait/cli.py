@@ -317,6 +317,35 @@ def experiment_terrain(
                + (", terrain_diameter.png" if diameter_trials else ""))
 
 
+@experiment_app.command("topspeed")
+def experiment_topspeed(
+    out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/topspeed"),
+    gaits_from: Annotated[Path | None, typer.Option(
+        "--from", help="a learning experiment folder: start from its best ZMP gait, take "
+        "its best kinematic gait as the reference; default: the presets")] = None,
+    population: Annotated[int, typer.Option(help="population size M")] = 24,
+    generations: Annotated[int, typer.Option(help="generation limit")] = 25,
+    repeats: Annotated[int, typer.Option(min=1, help="seeded trials per individual")] = 3,
+    check_trials: Annotated[int, typer.Option(min=1, help="trials of the final check")] = 10,
+) -> None:
+    """The fastest stable gait, against the paper's 455 mm/s."""
+    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
+    from zmpgait.gait.io import load_gait
+    from zmpgait.gait.presets import preset as get_preset
+
+    with user_errors():
+        if gaits_from is not None:
+            seed_gait = load_gait(gaits_from / "best_zmp.toml")
+            reference = load_gait(gaits_from / "best_kinematic.toml")
+        else:
+            seed_gait, reference = get_preset("zmp-trot"), get_preset("trot")
+        run_topspeed(seed_gait, reference,
+                     TopSpeedConfig(population=population, generations=generations,
+                                    repeats=repeats, check_trials=check_trials), out)
+    typer.echo((out / "topspeed.md").read_text())
+    typer.echo(f"wrote {out}/topspeed.json, topspeed.md, evolve/")
+
+
 @app.command("plot")
 def plot_run(
     run_dir: Annotated[Path, typer.Argument(help="an evolution run folder")],

@@ -5,6 +5,7 @@
     [trial]    duration, settle, ramp, camera noise (see :class:`TrialConfig`)
     [metrics]  skip, blur_threshold, fall_height, fall_tilt_deg
     [weights]  speed, direction, accel_change, frame_loss
+    [objective] kind, repeats, max_accel_change, max_frame_loss
 
 A missing key takes its default; an unknown table or key, or a bad value, is
 refused with a message naming ``table.key``.
@@ -20,6 +21,7 @@ from typing import Any
 from zmpgait.evolve.evaluate import EVALUATORS
 from zmpgait.evolve.ga import GAConfig
 from zmpgait.evolve.genome import GENOME_PRESETS
+from zmpgait.evolve.objective import ObjectiveConfig
 from zmpgait.gait.params import ParameterError
 from zmpgait.metrics import FitnessWeights, MetricsConfig
 from zmpgait.sim.trial import TrialConfig
@@ -33,6 +35,7 @@ class RunConfig:
     Attributes:
         genome: ``zmp`` (all genes, ZMP planner) or ``kinematic``.
         preset: the seed gait's preset ("" = ``zmp-trot`` or ``trot``).
+        seed_gait: a gait TOML file to start from instead of a preset ("" = none).
         free: names of the free genes (empty = every gene of the genome).
         seed: seed of the GA and of every trial's camera noise.
         evaluator: ``process`` (default), ``threaded`` or ``serial``; all give
@@ -42,6 +45,7 @@ class RunConfig:
 
     genome: str = "zmp"
     preset: str = ""
+    seed_gait: str = ""
     free: tuple[str, ...] = ()
     seed: int = 0
     evaluator: str = "process"
@@ -71,12 +75,14 @@ class EvolveConfig:
     metrics: MetricsConfig = field(default_factory=lambda: MetricsConfig(cop_support=False))
     """Evolution skips the CoP-in-polygon measure by default: it is not in the
     fitness and costs ~4 % of the evaluation throughput."""
+    objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
 
     def to_dict(self) -> dict[str, Any]:
         m = dataclasses.asdict(self.metrics)
         weights = m.pop("weights")
         return {"run": dataclasses.asdict(self.run), "ga": dataclasses.asdict(self.ga),
-                "trial": dataclasses.asdict(self.trial), "metrics": m, "weights": weights}
+                "trial": dataclasses.asdict(self.trial), "metrics": m, "weights": weights,
+                "objective": dataclasses.asdict(self.objective)}
 
     def to_toml(self) -> str:
         d = self.to_dict()
@@ -94,7 +100,7 @@ class EvolveConfig:
 
 
 _TABLES = {"run": RunConfig, "ga": GAConfig, "trial": TrialConfig, "metrics": MetricsConfig,
-           "weights": FitnessWeights}
+           "weights": FitnessWeights, "objective": ObjectiveConfig}
 
 
 def _build(table: str, cls: type, values: Any) -> Any:
@@ -117,7 +123,8 @@ def config_from_dict(data: dict[str, Any]) -> EvolveConfig:
             raise ParameterError(f"unknown table [{table}]; allowed: {', '.join(_TABLES)}")
     parts = {t: _build(t, cls, data.get(t, {})) for t, cls in _TABLES.items()}
     metrics = dataclasses.replace(parts["metrics"], weights=parts["weights"])
-    return EvolveConfig(run=parts["run"], ga=parts["ga"], trial=parts["trial"], metrics=metrics)
+    return EvolveConfig(run=parts["run"], ga=parts["ga"], trial=parts["trial"], metrics=metrics,
+                        objective=parts["objective"])
 
 
 def load_config(path: str | Path) -> EvolveConfig:

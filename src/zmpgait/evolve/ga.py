@@ -20,6 +20,8 @@ individual that could not walk). PAPER.md section 3:
 
   and clipped into the gene bounds;
 - stop at the generation limit or when the best reaches ``fitness_threshold``.
+- ``random_zmp_init = false`` perturbs the seed's ZMP genes like the others
+  instead of drawing them uniformly (the paper draws them at random);
 - optional re-evaluation of the survivors each generation (noisy fitness):
   ``reevaluate = "replace"`` takes the new value, ``"mean"`` the running mean.
 """
@@ -58,6 +60,7 @@ class GAConfig:
     init_sigma: float = 0.05
     init_rounds: int = 10
     reevaluate: str = "none"
+    random_zmp_init: bool = True
 
     def __post_init__(self) -> None:
         checks = [

@@ -37,7 +37,8 @@ from zmpgait.evolve.config import EvolveConfig, config_from_dict
 from zmpgait.evolve.evaluate import Evaluation, make_evaluator
 from zmpgait.evolve.ga import ElitistGA
 from zmpgait.evolve.genome import Genome
-from zmpgait.gait.io import dump_gait
+from zmpgait.evolve.objective import ObjectiveEvaluator
+from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.params import ParameterError
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
 from zmpgait.tomlio import read_toml
@@ -81,8 +82,10 @@ def trial_seed(run_seed: int, evaluation: int) -> int:
 
 
 def make_genome(cfg: EvolveConfig) -> Genome:
-    name = cfg.run.preset or DEFAULT_PRESET[cfg.run.genome]
-    seed_gait = preset(name)
+    if cfg.run.seed_gait:
+        seed_gait = load_gait(cfg.run.seed_gait)
+    else:
+        seed_gait = preset(cfg.run.preset or DEFAULT_PRESET[cfg.run.genome])
     return Genome.preset(cfg.run.genome, seed_gait, list(cfg.run.free) or None)
 
 
@@ -110,7 +113,8 @@ class Evolution:
         ga_rng = np.random.default_rng(np.random.SeedSequence([cfg.run.seed, 0x6A]))
         self.ga = ElitistGA(cfg.ga, self.genome.low, self.genome.high,
                             self.genome.encode(self.genome.seed),
-                            uniform_init=self.genome.is_zmp_gene(), rng=ga_rng)
+                            uniform_init=self.genome.is_zmp_gene() & cfg.ga.random_zmp_init,
+                            rng=ga_rng)
         self.trials = 0
         self.wall_s = 0.0
         self.seed_eval: dict[str, Any] | None = None
@@ -193,6 +197,8 @@ class Evolution:
         """Evolve until done; write the final files; return the summary."""
         cfg = self.cfg
         evaluator = make_evaluator(cfg.run.evaluator, cfg.trial, cfg.metrics, cfg.run.threads)
+        if not cfg.objective.plain:
+            evaluator = ObjectiveEvaluator(evaluator, cfg.objective)
         try:
             while not self.ga.done:
                 t0 = time.perf_counter()
