@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= runs/default
 
-.PHONY: install system-deps evolve evolve-paper walk test test-slow lint bench clean
+.PHONY: install system-deps evolve evolve-paper paper walk test test-slow lint bench clean
 
 # Editable install with the test extras; reruns only when pyproject.toml changes.
 install: $(STAMP)
@@ -39,6 +39,18 @@ evolve: install
 evolve-paper: install
 	$(BIN)/zmpgait evolve --population 30 --generations 50 --out runs/paper-zmp --force \
 	  --video runs/paper-zmp/best.mp4
+
+# Every experiment of the paper at this project's paper scale, then the report
+# (runs/paper/report/report.html). docs/results.md records its wall time.
+PAPER := runs/paper
+paper: install
+	$(BIN)/zmpgait experiment learning --out $(PAPER)/learning
+	$(BIN)/zmpgait experiment psd --from $(PAPER)/learning --speed 310 --out $(PAPER)/psd
+	$(BIN)/zmpgait experiment terrain --from $(PAPER)/learning --speeds 200 300 400 \
+	  --trials 30 --out $(PAPER)/terrain
+	$(BIN)/zmpgait experiment topspeed --from $(PAPER)/learning --out $(PAPER)/topspeed
+	$(BIN)/zmpgait report $(PAPER)/learning $(PAPER)/psd $(PAPER)/terrain \
+	  $(PAPER)/topspeed --out $(PAPER)/report
 
 walk: install
 	$(BIN)/zmpgait walk

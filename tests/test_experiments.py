@@ -106,3 +106,52 @@ def test_topspeed_experiment_respects_its_limits(tmp_path):
     assert r["evolution"]["best_fitness"] >= r["evolution"]["seed_fitness"]
     md = (tmp_path / "topspeed.md").read_text()
     assert "455" in md and "410" in md
+
+
+def test_report_gathers_every_experiment(tmp_path):
+    from zmpgait.experiments.terrain import TerrainConfig, run_terrain
+    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
+    from zmpgait.report import build_report
+
+    learn, psd, terr, top = (tmp_path / n for n in ("learning", "psd", "terrain", "top"))
+    evolve = EvolveConfig(trial=TrialConfig(duration=2.0))
+    run_learning(LearningConfig(seeds=(0,), population=4, generations=1, evolve=evolve), learn)
+    gaits = {"zmp": zmp_trot(), "kinematic": trot()}
+    run_psd(gaits, PsdConfig(trials=1, duration=3.0), psd)
+    run_terrain(gaits, TerrainConfig(speeds=(300.0,), trials=1, diameters=(),
+                                     sparse_to_dense=False), terr)
+    run_topspeed(zmp_trot(), trot(), TopSpeedConfig(population=4, generations=1, repeats=1,
+                                                    check_trials=1, duration=3.0), top)
+    md, page = build_report([learn, psd, terr, top], tmp_path / "report", videos=False)
+    text = md.read_text()
+    for heading in ("Learning curves", "Acceleration spectra", "Uneven ground", "Top speed"):
+        assert heading in text
+    assert "53.3 %" in text and "455" in text  # the paper's numbers beside ours
+    assert "```json" in text and '"speed": 310.0' in text  # configs and seeds
+    doc = page.read_text()
+    assert doc.count("data:image/png;base64,") == 2 and "<table>" in doc
+    for line in text.splitlines():
+        if line.startswith("!["):
+            assert (tmp_path / "report" / line.split("(")[1].rstrip(")")).exists()
+    with pytest.raises(ValueError, match="holds no experiment data"):
+        build_report([tmp_path], tmp_path / "r2")
+
+
+@pytest.mark.slow
+def test_paper_scale_experiments(tmp_path):
+    """The full scale of `make paper` (minutes): every experiment and the report."""
+    from zmpgait.experiments.terrain import TerrainConfig, run_terrain
+    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
+    from zmpgait.report import build_report
+
+    d = run_learning(LearningConfig(), tmp_path / "learning")
+    for g in d["genomes"].values():
+        assert all(r["best_fitness"] > r["seed_fitness"] for r in g["runs"])
+    gaits = {g: load_gait(tmp_path / "learning" / f"best_{g}.toml") for g in ("zmp", "kinematic")}
+    run_psd(gaits, PsdConfig(trials=10), tmp_path / "psd")
+    t = run_terrain(gaits, TerrainConfig(), tmp_path / "terrain")
+    assert all(len(g["table1"]) == 3 for g in t["gaits"].values())
+    top = run_topspeed(gaits["zmp"], gaits["kinematic"], TopSpeedConfig(), tmp_path / "top")
+    assert top["best"]["trials"] == 10
+    build_report([tmp_path / n for n in ("learning", "psd", "terrain", "top")],
+                 tmp_path / "report")

@@ -346,6 +346,20 @@ def experiment_topspeed(
     typer.echo(f"wrote {out}/topspeed.json, topspeed.md, evolve/")
 
 
+@app.command()
+def report(
+    run_dirs: Annotated[list[Path], typer.Argument(help="experiment folders")],
+    out: Annotated[Path, typer.Option(help="report folder")] = Path("runs/report"),
+    videos: Annotated[bool, typer.Option(help="render the best gaits' videos")] = True,
+) -> None:
+    """One HTML page (and Markdown) with every experiment's figures and tables."""
+    from zmpgait.report import build_report
+
+    with user_errors():
+        md, page = build_report(run_dirs, out, videos=videos)
+    typer.echo(f"wrote {md} and {page}")
+
+
 @app.command("plot")
 def plot_run(
     run_dir: Annotated[Path, typer.Argument(help="an evolution run folder")],
