@@ -2,8 +2,9 @@
 
 1. Reference: the kinematic gait brought to 310 mm/s on flat carpet walks
    ``check_trials`` seeded, perturbed trials; its mean σ and μ are the limits.
-2. Evolution for speed (objective ``speed``) from the seed gait, its ZMP genes
-   perturbed rather than redrawn (a stable start): an individual walks
+2. Evolution for speed (objective ``speed``) from the seed gait brought to the
+   reference speed, its ZMP genes perturbed rather than redrawn (a stable
+   start): an individual walks
    ``repeats`` seeded, perturbed trials and scores their mean speed, valid
    only if none falls and its mean σ and μ are within the limits.
 3. Check: the best gait walks ``check_trials`` fresh seeded trials; its speed
@@ -88,12 +89,14 @@ def run_topspeed(seed_gait: GaitParams, reference: GaitParams, cfg: TopSpeedConf
     with Simulator() as sim:
         ref_gait, ref_speed, search = match_speed(sim, reference, cfg.reference_speed)
         ref_rows = _trials(sim, ref_gait, cfg, seed0=1000)
+        # Start from the seed gait slowed to the reference speed: a stable start.
+        start_gait, start_speed, _ = match_speed(sim, seed_gait, cfg.reference_speed)
     ref = _summary(ref_rows)
     if ref["falls"]:
         raise ValueError(f"the reference gait falls in {ref['falls']} of {ref['trials']} "
                          "trials at the reference speed")
     seed_file = out / "seed_gait.toml"
-    seed_file.write_text(dump_gait(seed_gait))
+    seed_file.write_text(dump_gait(start_gait))
     evolve = dataclasses.replace(
         EvolveConfig(),
         trial=TrialConfig(duration=cfg.duration, start_yaw_deg=cfg.start_yaw_deg,
@@ -122,8 +125,9 @@ def run_topspeed(seed_gait: GaitParams, reference: GaitParams, cfg: TopSpeedConf
                       "search": search, **ref, "rows": ref_rows},
         "limits": {"accel_change": ref["accel_change_mean"],
                    "frame_loss": ref["frame_loss_mean"]},
-        "evolution": {k: summary[k] for k in ("best_fitness", "seed_fitness", "trials",
-                                               "generations", "wall_s")},
+        "evolution": {**{k: summary[k] for k in ("best_fitness", "seed_fitness", "trials",
+                                                  "generations", "wall_s")},
+                      "start_speed_mm_s": start_speed},
         "best": {"gait": best.to_dict(), **check, "stable_in_check": stable,
                  "rows": check_rows},
         "published_mm_s": PUBLISHED,
