@@ -223,6 +223,16 @@ experiment_app = typer.Typer(no_args_is_help=True,
 app.add_typer(experiment_app, name="experiment")
 
 
+def _experiment_gaits(gaits_from: Path | None) -> dict:
+    """The ZMP and kinematic gaits of an experiment: a learning folder's best, or presets."""
+    from zmpgait.gait.io import load_gait
+    from zmpgait.gait.presets import preset as get_preset
+
+    if gaits_from is None:
+        return {"zmp": get_preset("zmp-trot"), "kinematic": get_preset("trot")}
+    return {g: load_gait(gaits_from / f"best_{g}.toml") for g in ("zmp", "kinematic")}
+
+
 @experiment_app.command("learning")
 def experiment_learning(
     out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/learning"),
@@ -256,14 +266,9 @@ def experiment_psd(
 ) -> None:
     """Fig. 5: accelerometer spectra of both gaits at one measured speed."""
     from zmpgait.experiments.psd import PsdConfig, run_psd
-    from zmpgait.gait.io import load_gait
-    from zmpgait.gait.presets import preset as get_preset
 
     with user_errors():
-        if gaits_from is not None:
-            gaits = {g: load_gait(gaits_from / f"best_{g}.toml") for g in ("zmp", "kinematic")}
-        else:
-            gaits = {"zmp": get_preset("zmp-trot"), "kinematic": get_preset("trot")}
+        gaits = _experiment_gaits(gaits_from)
         r = run_psd(gaits, PsdConfig(speed=speed, trials=trials, duration=duration), out)
     for name, g in r["gaits"].items():
         typer.echo(f"{name:10s} at {g['matched_speed_mm_s']:.1f} mm/s "
@@ -293,8 +298,6 @@ def experiment_terrain(
 ) -> None:
     """Table 1: crossing stick fields, full and partial successes with Wilson intervals."""
     from zmpgait.experiments.terrain import TerrainConfig, run_terrain
-    from zmpgait.gait.io import load_gait
-    from zmpgait.gait.presets import preset as get_preset
 
     with user_errors():
         extra = []
@@ -305,10 +308,7 @@ def experiment_terrain(
                 raise ParameterError(f"unexpected argument {arg!r}; speeds are numbers "
                                      "[mm/s]") from None
         chosen = tuple([*(speeds or []), *extra]) or (200.0, 300.0, 400.0)
-        if gaits_from is not None:
-            gaits = {g: load_gait(gaits_from / f"best_{g}.toml") for g in ("zmp", "kinematic")}
-        else:
-            gaits = {"zmp": get_preset("zmp-trot"), "kinematic": get_preset("trot")}
+        gaits = _experiment_gaits(gaits_from)
         cfg = TerrainConfig(speeds=chosen, trials=trials, diameter_trials=diameter_trials,
                             diameters=TerrainConfig().diameters if diameter_trials else ())
         run_terrain(gaits, cfg, out)
@@ -330,16 +330,10 @@ def experiment_topspeed(
 ) -> None:
     """The fastest stable gait, against the paper's 455 mm/s."""
     from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
-    from zmpgait.gait.io import load_gait
-    from zmpgait.gait.presets import preset as get_preset
 
     with user_errors():
-        if gaits_from is not None:
-            seed_gait = load_gait(gaits_from / "best_zmp.toml")
-            reference = load_gait(gaits_from / "best_kinematic.toml")
-        else:
-            seed_gait, reference = get_preset("zmp-trot"), get_preset("trot")
-        run_topspeed(seed_gait, reference,
+        gaits = _experiment_gaits(gaits_from)
+        run_topspeed(gaits["zmp"], gaits["kinematic"],
                      TopSpeedConfig(population=population, generations=generations,
                                     repeats=repeats, check_trials=check_trials), out)
     typer.echo((out / "topspeed.md").read_text())
