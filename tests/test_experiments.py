@@ -138,6 +138,7 @@ def test_report_gathers_every_experiment(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)
 def test_paper_scale_experiments(tmp_path):
     """The full scale of `make paper` (minutes): every experiment and the report."""
     from zmpgait.experiments.terrain import TerrainConfig, run_terrain
