@@ -23,8 +23,9 @@ system-deps:
 	  :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	  echo "installing offscreen GL libraries (apt-get)"; \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-	    libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 libosmesa6 >/dev/null; \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 libosmesa6 >/dev/null; } \
+	  || echo "note: apt-get could not install the GL libraries; videos will say what is missing"; \
 	else \
 	  echo "note: offscreen GL libraries missing (libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 or libosmesa6); videos need them"; \
 	fi
