@@ -74,8 +74,6 @@ def run_walk(gait: GaitParams, planner: str | None = None, trial: TrialConfig | 
         InfeasibleGait: the gait's paw targets are unreachable.
     """
     planner = planner or gait.planner
-    if planner not in PLANNERS:
-        raise ParameterError(f"unknown planner {planner!r}; known: {', '.join(PLANNERS)}")
     trial = trial or TrialConfig()
     own = sim is None
     sim = sim or Simulator(nthread=0)

@@ -39,7 +39,6 @@ from zmpgait.evolve.ga import ElitistGA
 from zmpgait.evolve.genome import Genome
 from zmpgait.evolve.objective import ObjectiveEvaluator
 from zmpgait.gait.io import dump_gait, load_gait
-from zmpgait.gait.params import ParameterError
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
 from zmpgait.tomlio import read_toml
 
@@ -313,5 +312,4 @@ def read_generations(run_dir: str | Path) -> list[dict[str, Any]]:
     return out
 
 
-__all__ = ["Evolution", "ParameterError", "Progress", "RunFolderError", "SeedCannotWalk",
-           "read_generations"]
+__all__ = ["Evolution", "Progress", "RunFolderError", "SeedCannotWalk", "read_generations"]

@@ -30,9 +30,9 @@ from zmpgait.gait.kinematic import KinematicTrot
 from zmpgait.gait.params import GaitParams
 from zmpgait.robot.com import body_com
 from zmpgait.robot.ers7 import LEGS, RobotDescription
-from zmpgait.robot.kinematics import hip_position, knee_fk, rot_y
+from zmpgait.robot.kinematics import hip_position, knee_fk, leg_reach, rot_y
 from zmpgait.zmp.fit import ZmpCurve, fit_zmp_curve, zmp_samples
-from zmpgait.zmp.lipm import affine_map, lipm_transition, periodic_start, zmp_matrix
+from zmpgait.zmp.lipm import lipm_transition, periodic_start, propagate, zmp_matrix
 from zmpgait.zmp.polygon import SupportPolygon, support_polygon
 
 PAIRS: tuple[tuple[str, str], ...] = (("lf", "rh"), ("rf", "lh"))
@@ -136,8 +136,7 @@ class ZmpTrot(KinematicTrot):
             geom, stand_q[3 * i_f:3 * i_f + 3]) * np.array([1.0, side, 1.0])
         shoulder = rot_y(np.array(pose.pitch), hip_position(self.robot, front))
         knee = rot_y(np.array(pose.pitch), knee_b)
-        reach = (np.linalg.norm(geom.knee) + np.linalg.norm(np.subtract(geom.paw, geom.knee))
-                 + self.robot.contact.paw_radius)
+        reach = leg_reach(self.robot, front)
         shift = np.array([com_h[0], com_h[1], 0.0])
         return support_polygon(shoulder - shift, knee - shift, self.neutral[i_f] - shift,
                                self.neutral[i_r] - shift, reach=float(reach),
@@ -174,13 +173,11 @@ class ZmpTrot(KinematicTrot):
             x_rel = v * (tc - mid[w])
             zmp.append(np.column_stack([v * tc, curve(x_rel)]))
         zmp_all = np.concatenate(zmp)
-        a, b = affine_map(zmp_all, dt, z)
-        d0 = periodic_start(a, b, v * period)
-        states = np.empty((2 * n_half + 1, 2, 2))
-        states[0] = d0
-        q = lipm_transition(dt, z)
-        for k, zk in enumerate(zmp_matrix(zmp_all)):
-            states[k + 1] = q @ states[k] + (np.eye(2) - q) @ zk
+        # Particular solution from rest, then the periodic start by linearity:
+        # D_k = Q(k dt) D_0 + zero_k (eq 19), so the cycle is propagated once.
+        zero = propagate(np.zeros((2, 2)), zmp_all, dt, z)
+        d0 = periodic_start(lipm_transition(2 * n_half * dt, z), zero[-1], v * period)
+        states = lipm_transition(dt * np.arange(2 * n_half + 1), z) @ d0 + zero
         notes = tuple(f"support polygon falls back to the single-point front leg: {r}"
                       for r in poly_a.describe())
         return ZmpPlan(com_height=z, com_offset=com_h, t0=t0, dt=dt, n_half=n_half, mid=mid,

@@ -75,6 +75,13 @@ def hip_position(robot: RobotDescription, leg: str) -> NDArray[np.float64]:
     return _mirror(np.asarray(robot.leg(leg).hip, float), leg_side(leg))
 
 
+def leg_reach(robot: RobotDescription, leg: str) -> float:
+    """Longest distance from the shoulder any part of ``leg`` reaches [m]."""
+    g = robot.leg(leg)
+    return float(np.linalg.norm(g.knee) + np.linalg.norm(np.subtract(g.paw, g.knee))
+                 + robot.contact.paw_radius)
+
+
 def leg_fk(geom: LegGeometry, q: ArrayLike) -> NDArray[np.float64]:
     """Paw-ball centre relative to the hip, left-leg form [m].
 

@@ -17,19 +17,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zmpgait.robot.ers7 import LEGS, RobotDescription, leg_side
-from zmpgait.robot.kinematics import body_fk, hip_position, knee_fk
+from zmpgait.robot.kinematics import body_fk, hip_position, knee_fk, leg_reach
 from zmpgait.sim.trace import Trace, body_to_world
 from zmpgait.zmp.polygon import SupportPolygon, signed_margin, support_polygon
 
 PAIR_LEGS = ((LEGS.index("lf"), LEGS.index("rh")), (LEGS.index("rf"), LEGS.index("lh")))
 """Leg indices (front, rear) of the diagonal pairs LF+RH and RF+LH."""
-
-
-def leg_reach(robot: RobotDescription, leg: str) -> float:
-    """Longest distance from the shoulder any part of ``leg`` reaches [m]."""
-    g = robot.leg(leg)
-    return float(np.linalg.norm(g.knee) + np.linalg.norm(np.subtract(g.paw, g.knee))
-                 + robot.contact.paw_radius)
 
 
 def stance_polygons(trace: Trace, robot: RobotDescription, frames: NDArray, pair: NDArray,
