@@ -42,16 +42,11 @@ evolve-paper: install
 	  --video runs/paper-zmp/best.mp4
 
 # Every experiment of the paper at this project's paper scale, then the report
-# (runs/paper/report/report.html). docs/results.md records its wall time.
+# with the verdicts (runs/paper/report/report.html); $(PAPER)/paper.json holds
+# each step's wall time (docs/results.md: about 25 min on 2 cores).
 PAPER := runs/paper
 paper: install
-	$(BIN)/zmpgait experiment learning --out $(PAPER)/learning
-	$(BIN)/zmpgait experiment psd --from $(PAPER)/learning --speed 310 --out $(PAPER)/psd
-	$(BIN)/zmpgait experiment terrain --from $(PAPER)/learning --speeds 200 300 400 \
-	  --trials 30 --out $(PAPER)/terrain
-	$(BIN)/zmpgait experiment topspeed --from $(PAPER)/learning --out $(PAPER)/topspeed
-	$(BIN)/zmpgait report $(PAPER)/learning $(PAPER)/psd $(PAPER)/terrain \
-	  $(PAPER)/topspeed --out $(PAPER)/report
+	$(BIN)/zmpgait paper --out $(PAPER)
 
 walk: install
 	$(BIN)/zmpgait walk

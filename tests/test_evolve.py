@@ -99,6 +99,31 @@ def test_reevaluation_policy_and_invalid_individuals():
     assert np.isinf(ga.fitness).sum() == 1 and ga.evals.max() == 2
 
 
+def test_feasibility_screen_redraws_before_a_trial_is_spent():
+    """Draws the accept test rejects are redrawn (counted), never asked; the
+    screen's counts survive a checkpoint; without a test nothing is redrawn."""
+    accept = lambda x: bool(x[0] < 0.2)  # noqa: E731
+    cfg = GAConfig(population=8, generations=5, init_sigma=0.5, gamma_mutation=1.0)
+    ga = ElitistGA(cfg, np.full(2, -1), np.full(2, 1), np.zeros(2),
+                   rng=np.random.default_rng(3), accept=accept)
+    asked = []
+    while not ga.done:
+        x = ga.ask()
+        asked.append(x)
+        ga.tell(x, -np.sum((x - 0.5) ** 2, axis=1))
+    every = np.concatenate(asked)
+    assert np.all(every[:, 0] < 0.2)  # the optimum at x0 = 0.5 is never tried
+    assert ga.screened > 0 and ga.drawn == every.shape[0] - 1 + ga.screened
+    state = json.loads(json.dumps(ga.state_dict()))
+    twin = ElitistGA(cfg, np.full(2, -1), np.full(2, 1), np.zeros(2), accept=accept)
+    twin.load_state(state)
+    assert (twin.screened, twin.drawn) == (ga.screened, ga.drawn)
+    plain = ElitistGA(cfg, np.full(2, -1), np.full(2, 1), np.zeros(2),
+                      rng=np.random.default_rng(3))
+    plain.tell(x0 := plain.ask(), -np.sum(x0 ** 2, axis=1))
+    assert plain.screened == 0 and np.any(x0[:, 0] >= 0.2)
+
+
 def test_initial_population_redraws_then_gives_up_clearly():
     ga = ElitistGA(GAConfig(population=4, generations=2, init_rounds=3), np.full(2, -1),
                    np.full(2, 1), np.zeros(2), rng=np.random.default_rng(0))
@@ -221,8 +246,13 @@ def test_default_evolution_improves_on_the_seed(tmp_path):
     cfg = EvolveConfig().with_overrides(generations=8)
     s = Evolution(cfg, tmp_path / "run").run()
     assert s["best_fitness"] > s["seed_fitness"]
-    assert s["best_speed_mm_s"] > s["seed_speed_mm_s"]
+    # the fitness is the sum of its terms' contributions
+    terms = s["best_terms"]
+    assert sum(t["contribution"] for t in terms.values()) == pytest.approx(s["best_fitness"])
     assert s["best_metrics"]["fell"] is False
+    # the feasibility screen's counts: every draw either screened or kept
+    assert 0 <= s["screened"] < s["drawn"]
+    assert s["trials"] >= s["drawn"] - s["screened"]
     best = load_gait(tmp_path / "run" / "best_gait.toml")
     assert best.planner == "zmp"
 

@@ -72,7 +72,14 @@ def test_terrain_experiment_tables_and_diameter_sweep(tmp_path):
                         field=StickField(extent=800.0))
     r = run_terrain({"zmp": zmp_trot(), "kinematic": trot()}, cfg, tmp_path)
     for g in r["gaits"].values():
-        (row,) = g["table1"]
+        fixed, loose = g["table1"]
+        assert (fixed["sticks"], loose["sticks"]) == ("fixed", "loose")
+        # one flat control set serves both stick kinds
+        assert fixed["controls"] == loose["controls"]
+        row = fixed
+        assert row["cadence"] == "matched" and row["period_s_walked"] == 0.4
+        for rule in ("absolute", "relative"):
+            assert row["rules"][rule]["full"] + row["rules"][rule]["partial"] <= 3
         assert abs(row["measured_on_flat_mm_s"] - 300.0) <= 15.0
         assert row["trials"] == 3 and row["full"] + row["partial"] <= 3
         lo, hi = row["wilson95"]
@@ -82,6 +89,7 @@ def test_terrain_experiment_tables_and_diameter_sweep(tmp_path):
         assert len(g["sparse_to_dense"]) == 1
         assert [d["diameter_mm"] for d in g["diameters"]] == [2.0, 9.0]
     md = (tmp_path / "terrain.md").read_text()
+    assert "relative lane" in md and "one period, 0.400 s" in md
     assert "| zmp | 300 mm/s" in md and "16/6 | 53.3 %" in md and "12/16 | 40.0 %" in md
     assert (tmp_path / "terrain_diameter.png").stat().st_size > 15_000
 
@@ -89,7 +97,8 @@ def test_terrain_experiment_tables_and_diameter_sweep(tmp_path):
 def test_topspeed_experiment_respects_its_limits(tmp_path):
     from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
 
-    cfg = TopSpeedConfig(population=6, generations=2, repeats=2, check_trials=3, duration=4.0)
+    cfg = TopSpeedConfig(population=6, generations=2, repeats=2, check_trials=3, duration=4.0,
+                         band=False)
     # the machinery on a seed that keeps the reference's limits at its speed: on
     # this robot the kinematic trot vibrates less than the ZMP one at 310 mm/s
     r = run_topspeed(trot(), zmp_trot(), cfg, tmp_path)
@@ -110,28 +119,36 @@ def test_topspeed_experiment_respects_its_limits(tmp_path):
     assert "455" in md and "410" in md
 
 
-def test_report_gathers_every_experiment(tmp_path):
-    from zmpgait.experiments.terrain import TerrainConfig, run_terrain
-    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
+def test_paper_pipeline_at_smoke_scale_reports_every_claim(tmp_path):
+    """`zmpgait paper` end to end at a tiny scale: every step's data, the report
+    with the paper's numbers beside ours, and a verdict for each of the four claims."""
+    from zmpgait.experiments.paper import STEPS, PaperConfig, run_paper
     from zmpgait.report import build_report
 
-    learn, psd, terr, top = (tmp_path / n for n in ("learning", "psd", "terrain", "top"))
-    evolve = EvolveConfig(trial=TrialConfig(duration=2.0))
-    run_learning(LearningConfig(seeds=(0,), population=4, generations=1, evolve=evolve), learn)
-    gaits = {"zmp": zmp_trot(), "kinematic": trot()}
-    run_psd(gaits, PsdConfig(trials=1, duration=3.0), psd)
-    run_terrain(gaits, TerrainConfig(speeds=(300.0,), trials=1, diameters=(),
-                                     sparse_to_dense=False), terr)
-    run_topspeed(trot(), zmp_trot(), TopSpeedConfig(population=4, generations=1, repeats=1,
-                                                    check_trials=1, duration=3.0), top)
-    md, page = build_report([learn, psd, terr, top], tmp_path / "report", videos=False)
-    text = md.read_text()
-    for heading in ("Learning curves", "Acceleration spectra", "Uneven ground", "Top speed"):
-        assert heading in text
+    rec = run_paper(PaperConfig(scale="smoke", videos=False), tmp_path)
+    assert list(rec["steps"]) == list(STEPS) and rec["wall_s"] > 0
+    assert json.loads((tmp_path / "paper.json").read_text())["scale"] == "smoke"
+    for f in ("learning/learning.json", "weights/weights.json", "start/start.png",
+              "psd/psd.json", "terrain/terrain.json", "topspeed/topspeed.json"):
+        assert (tmp_path / f).exists(), f
+    weights = json.loads((tmp_path / "weights" / "weights.json").read_text())
+    # the default weighting is the learning experiment's own runs, not evolved again
+    default = next(r for r in weights["weightings"] if r["weighting"] == "sigma-1")
+    assert default["folder"] == str(tmp_path / "learning")
+    text = (tmp_path / "report" / "report.md").read_text()
+    for heading in ("What agrees with the paper", "Learning curves", "Fitness-weight study",
+                    "Start transient", "Acceleration spectra", "Uneven ground", "Top speed"):
+        assert heading in text, heading
     assert "53.3 %" in text and "455" in text  # the paper's numbers beside ours
-    assert "```json" in text and '"speed": 310.0' in text  # configs and seeds
-    doc = page.read_text()
-    assert doc.count("data:image/png;base64,") == 2 and "<table>" in doc
+    assert "```json" in text  # configs and seeds
+    claims = json.loads((tmp_path / "report" / "verdicts.json").read_text())
+    assert [c["claim"].split(":")[0] for c in claims] == ["Fig. 4", "Fig. 5", "Table 1",
+                                                          "Top stable speed 455 mm/s"]
+    for c in claims:
+        assert c["verdict"].startswith(("agrees", "disagrees", "depends on", "undecided"))
+        assert c["paper"] and c["ours"]
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 4 and "<table>" in page
     for line in text.splitlines():
         if line.startswith("!["):
             assert (tmp_path / "report" / line.split("(")[1].rstrip(")")).exists()
@@ -142,22 +159,15 @@ def test_report_gathers_every_experiment(tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(3600)
 def test_paper_scale_experiments(tmp_path):
-    """The full scale of `make paper` (minutes): every experiment and the report."""
-    from zmpgait.experiments.terrain import TerrainConfig, run_terrain
-    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
-    from zmpgait.report import build_report
+    """The full scale of `make paper` (about half an hour): every step, the verdicts."""
+    from zmpgait.experiments.paper import PaperConfig, run_paper
 
-    d = run_learning(LearningConfig(), tmp_path / "learning")
+    run_paper(PaperConfig(videos=False), tmp_path)
+    d = json.loads((tmp_path / "learning" / "learning.json").read_text())
     for g in d["genomes"].values():
+        assert len(g["runs"]) >= 5
         assert all(r["best_fitness"] > r["seed_fitness"] for r in g["runs"])
-    gaits = {g: load_gait(tmp_path / "learning" / f"best_{g}.toml") for g in ("zmp", "kinematic")}
-    run_psd(gaits, PsdConfig(trials=10), tmp_path / "psd")
-    t = run_terrain(gaits, TerrainConfig(), tmp_path / "terrain")
-    assert all(len(g["table1"]) == 3 for g in t["gaits"].values())
-    top = run_topspeed(gaits["zmp"], gaits["kinematic"], TopSpeedConfig(), tmp_path / "top")
-    assert top["best"]["trials"] == 10
-    build_report([tmp_path / n for n in ("learning", "psd", "terrain", "top")],
-                 tmp_path / "report")
+    assert len(json.loads((tmp_path / "report" / "verdicts.json").read_text())) == 4
 
 
 def test_weight_verdict_on_known_samples():
@@ -193,3 +203,20 @@ def test_weight_study_runs_every_weighting_and_gives_verdicts(tmp_path):
     assert "| normalised |" in (tmp_path / "weights.md").read_text()
     assert (tmp_path / "weights.png").stat().st_size > 10_000
     assert (tmp_path / "sigma-1" / "learning.json").exists()
+
+
+def test_match_pair_brings_both_gaits_to_one_speed_and_one_period():
+    import dataclasses
+
+    from zmpgait.experiments.psd import match_pair
+    from zmpgait.sim.trial import Simulator
+
+    slow = trot()
+    slow = dataclasses.replace(slow, timing=dataclasses.replace(slow.timing, period=0.5))
+    with Simulator() as sim:
+        r = match_pair(sim, {"zmp": zmp_trot(), "kinematic": slow}, 250.0, duration=3.0)
+    assert r["cadence"] == "matched" and r["period_s"] == zmp_trot().timing.period
+    for g, measured, history in r["gaits"].values():
+        assert g.timing.period == 0.4 and abs(measured - 250.0) <= 0.05 * 250.0
+        assert history
+    assert r["gaits"]["kinematic"][0].locus.step_length != slow.locus.step_length

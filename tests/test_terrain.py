@@ -1,4 +1,4 @@
-"""Stick fields: layouts, models, per-trial worlds, crossing outcomes, intervals."""
+"""Stick fields: layouts, models, per-trial worlds, flat controls, lane rules, intervals."""
 
 import dataclasses
 
@@ -9,7 +9,17 @@ from tests.test_metrics import synthetic
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import trot
 from zmpgait.sim.trial import Simulator, TrialConfig
-from zmpgait.terrain import PARK_X, StickField, crossing, stick_layout, wilson_interval
+from zmpgait.terrain import (
+    PARK_X,
+    RULES,
+    StickField,
+    TrunkPath,
+    crossing,
+    deviation,
+    offsets,
+    stick_layout,
+    wilson_interval,
+)
 from zmpgait.world import World, build_model
 
 
@@ -81,3 +91,146 @@ def test_wilson_interval_matches_the_textbook_formula():
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     np.testing.assert_allclose(wilson_interval(k, n), (centre - half, centre + half), atol=1e-6)
     assert wilson_interval(0, 30)[0] == 0.0 and wilson_interval(30, 30)[1] == 1.0
+
+
+# -- flat-ground controls and the lane rules ------------------------------------
+
+def _path(x, y, yaw=None, dt=0.008):
+    """A TrunkPath through the points (x, y) [m], heading ``yaw`` [rad] (default 0)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    return TrunkPath(t=np.arange(1, len(x) + 1) * dt,
+                     trunk_pos=np.column_stack([x, y, np.full(len(x), 0.11)]),
+                     yaw=np.zeros(len(x)) if yaw is None else np.asarray(yaw, float))
+
+
+def test_flat_control_is_the_plain_carpet_in_the_fields_model():
+    cfg = TrialConfig(duration=2.0, start_yaw_deg=1.0, start_joint_deg=0.5)
+    field = StickField(extent=400.0)
+    runs = {}
+    for name, world in (("plain", World()),
+                        ("fixed", World(sticks=field, sticks_parked=True)),
+                        ("loose", World(sticks=dataclasses.replace(field, loose=True),
+                                        sticks_parked=True))):
+        with Simulator(world=world, nthread=0) as sim:
+            runs[name] = sim.run([make_planner(trot(), sim.robot)], cfg, [7])[0]
+    plain = runs["plain"].trunk_pos
+    # parked fixed sticks are static geoms far away: the very same trajectory
+    assert np.array_equal(runs["fixed"].trunk_pos, plain)
+    assert np.array_equal(runs["fixed"].qpos, runs["plain"].qpos)
+    # parked loose sticks sleep, but their free joints change the solver's
+    # sizes (nv) and so its stopping point: equal to well under a micrometre
+    np.testing.assert_allclose(runs["loose"].trunk_pos, plain, rtol=0, atol=1e-6)
+    assert runs["loose"].qpos.shape == runs["plain"].qpos.shape  # the robot's 19 only
+    # every seed gets the same control world
+    parked = stick_layout(field, 1, parked=True)
+    assert np.array_equal(parked, stick_layout(field, 2, parked=True))
+    assert np.all(parked[:, 0] == PARK_X)
+
+
+def test_relative_lane_forgives_the_gaits_own_drift():
+    field = StickField(start=600.0, extent=1000.0)
+    x = np.linspace(0.0, 2.0, 1000)
+    drift = np.tan(np.radians(20.0)) * x  # 20 degrees off the line, like its control
+    trial, control = _path(x, drift + 0.01), _path(x, drift)
+    assert crossing(trial, field).stopped_by == "left the lane"
+    rel = crossing(trial, field, rule="relative", reference=control)
+    assert rel.full and rel.stopped_by == ""
+    # a trial that walks straight while its control drifts leaves the relative lane
+    # where the two are 0.25 m apart: x = 0.25 / tan(20 deg) = 0.687 m
+    straight = crossing(_path(x, np.zeros_like(x)), field, rule="relative", reference=control)
+    assert straight.stopped_by == "left the lane"
+    assert straight.progress == pytest.approx((0.687 - 0.6) / 1.0, abs=0.01)
+    # a fall fails every rule
+    for rule in RULES:
+        c = crossing(trial, field, fall_time=2.0, rule=rule, reference=control)
+        assert c.stopped_by == "fell" and not c.full
+    with pytest.raises(ValueError, match="needs the flat-ground control"):
+        crossing(trial, field, rule="relative")
+    with pytest.raises(ValueError, match="allowed: absolute, relative, heading"):
+        crossing(trial, field, rule="sideways", reference=control)
+
+
+def test_the_control_is_looked_up_by_how_far_along_it_is():
+    field = StickField(start=600.0, extent=1000.0)
+    # the control steps back 5 cm at x = 1 m and comes forward again, 0.1 m to the left
+    xc = np.concatenate([np.linspace(0, 1.0, 500), np.linspace(1.0, 0.95, 20),
+                         np.linspace(0.95, 2.0, 500)])
+    control = _path(xc, np.full_like(xc, 0.1))
+    x = np.linspace(0, 2.0, 800)
+    off = offsets(_path(x, np.zeros_like(x)), control, field)
+    np.testing.assert_allclose(off.lateral, -0.1, atol=1e-12)
+    lateral, heading = deviation(_path(x, np.zeros_like(x)), control, field)
+    assert lateral == pytest.approx(0.1) and heading == pytest.approx(0.0)
+
+
+def test_heading_rule_counts_the_turn_over_the_field_beyond_the_controls():
+    field = StickField(start=600.0, extent=1000.0)
+    x = np.linspace(0.0, 2.0, 1000)
+    swing = np.radians(5.0) * np.sin(2 * np.pi * x / 0.1)  # the stride's yaw swing
+    control = _path(x, np.zeros_like(x), yaw=np.radians(10.0) * x + swing)
+    # turns 30 degrees more than its control over the field, linearly in x
+    extra = np.radians(30.0) * np.clip((x - 0.6) / 1.0, 0.0, 1.0)
+    turner = _path(x, np.zeros_like(x), yaw=np.radians(10.0) * x + extra)
+    c = crossing(turner, field, rule="heading", reference=control, heading_bound_deg=20.0,
+                 window=0.1 / (x[1] - x[0]) * 0.008)
+    assert c.stopped_by == "turned"
+    assert c.progress == pytest.approx(20.0 / 30.0, abs=0.03)
+    assert crossing(turner, field, rule="heading", reference=control,
+                    heading_bound_deg=35.0).full
+    _, heading = deviation(turner, control, field, window=0.1 / (x[1] - x[0]) * 0.008)
+    # averaging over the window (±5 cm of path here) rounds the turn's two kinks
+    # off by 30° x 0.05 / 4 each
+    assert heading == pytest.approx(30.0 - 2 * 30.0 * 0.05 / 4, abs=0.05)
+    # before the field, no heading counts
+    assert np.all(offsets(turner, control, field).heading[x < 0.6] == 0.0)
+
+
+def test_crossings_with_controls_on_fixed_and_loose_sticks():
+    from zmpgait.experiments.terrain import TerrainConfig, cross_field, format_tables
+
+    cfg = TerrainConfig(trials=2)
+    field = StickField(extent=300.0)
+    controls = {}
+    rows = {}
+    for kind in ("fixed", "loose"):
+        f = dataclasses.replace(field, loose=kind == "loose")
+        with Simulator(world=World(sticks=f)) as sim:
+            rows[kind] = cross_field(sim, trot(), f, 300.0, 2, cfg, controls=controls)
+        assert len(controls) == 2  # run once, with the fixed sticks, and kept
+    for kind, row in rows.items():
+        assert row["trials"] == 2 and set(row["rules"]) == set(RULES)
+        assert row["full"] == row["rules"]["absolute"]["full"]
+        assert row["controls"]["trials"] == 2 and 0 <= row["controls"]["left_lane"] <= 2
+        for o in row["outcomes"]:
+            assert set(o["rules"]) == set(RULES)
+            assert o["lateral_from_control_m"] >= 0.0
+            assert abs(o["heading_from_control_deg"]) < 90.0
+            assert ("sticks_moved" in o) == (kind == "loose")
+    assert rows["fixed"]["controls"] == rows["loose"]["controls"]
+    result = {"config": dataclasses.asdict(cfg), "gaits": {"kinematic": {
+        "table1": [{"speed_mm_s": 300.0, "measured_on_flat_mm_s": 301.0, "sticks": k, **r}
+                   for k, r in rows.items()], "sparse_to_dense": []}}}
+    md = format_tables(result)
+    assert "| kinematic | 300 mm/s (flat: 301) | loose | 2 |" in md
+    assert "relative lane" in md and "flat controls out of lane" in md
+    assert "12/16 | 40.0 %" in md
+
+
+def test_bad_terrain_settings_are_refused():
+    from typer.testing import CliRunner
+
+    from zmpgait.cli import app
+    from zmpgait.experiments.terrain import TerrainConfig
+
+    with pytest.raises(ValueError, match=r"'wooden' is not a stick kind; allowed: fixed, loose"):
+        TerrainConfig(sticks=("fixed", "wooden"))
+    with pytest.raises(ValueError, match=r"terrain\.sticks is empty"):
+        TerrainConfig(sticks=())
+    with pytest.raises(ValueError, match=r"terrain\.heading_bound_deg = 0"):
+        TerrainConfig(heading_bound_deg=0.0)
+    with pytest.raises(ValueError, match=r"sticks\.density = 50"):
+        StickField(density=50.0)
+    res = CliRunner().invoke(app, ["experiment", "terrain", "--sticks", "fixed", "wooden"])
+    assert res.exit_code == 2
+    assert "--sticks: 'wooden' is not a stick kind; allowed: fixed, loose" in res.output
+    assert "Traceback" not in res.output

@@ -135,3 +135,33 @@ def test_a_side_offset_gives_each_pair_its_own_polygon(robot):
         np.testing.assert_allclose(poly.f3, p.neutral[LEGS.index(rear), :2] - com, atol=1e-12)
     # the offset breaks the mirror symmetry: B is not A mirrored
     assert not np.allclose(plan.polygons[1].f0, plan.polygons[0].f0 * [1, -1], atol=1e-4)
+
+
+@pytest.mark.parametrize("kind", ["smooth", "linear"])
+def test_sway_ramps_in_without_a_jump_in_lateral_velocity(robot, kind):
+    """The ZMP paws' offset from the kinematic ones is the weighted sway; its
+    lateral velocity at the ramp's start and end is continuous only when
+    smooth, and the linear ramp's jump is sway(0) / ramp (central differences
+    against the closed form)."""
+    g = zmp_trot()
+    p = ZmpTrot(g, robot)
+    p.sway_ramp = kind
+    kin = KinematicTrot(g, robot)
+    ramp, h = 1.0, 1e-6
+
+    def offset(t):  # lateral offset of the paws from the kinematic targets [m]
+        t = np.asarray(t, float)
+        amp = np.clip(t / ramp, 0.0, 1.0)
+        return (kin.feet_horizontal(t, amp) - p.feet_horizontal(t, amp))[:, 0, 1]
+
+    for edge in (0.0, ramp):
+        v_before = (offset([edge - h])[0] - offset([edge - 2 * h])[0]) / h
+        v_after = (offset([edge + 2 * h])[0] - offset([edge + h])[0]) / h
+        jump = v_after - v_before
+        y = p.plan.sway(np.array([edge]))[0, 1]
+        if kind == "smooth":
+            assert abs(jump) < 0.01 * abs(y / ramp)
+        else:
+            expected = y / ramp if edge == 0.0 else -y / ramp
+            assert abs(y) > 1e-3  # the plan sways at these instants
+            np.testing.assert_allclose(jump, expected, rtol=0.02)

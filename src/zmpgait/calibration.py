@@ -104,6 +104,142 @@ CONSTANTS: tuple[Constant, ...] = (
 """The identified constants, with their grids (default: 3 x 3 x 3 x 2 x 3 points)."""
 
 
+def constant(name: str) -> Constant:
+    """The identified constant called ``name`` (one of :data:`CONSTANTS`).
+
+    Raises:
+        ValueError: no such constant.
+    """
+    for c in CONSTANTS:
+        if c.name == name:
+            return c
+    raise ValueError(f"unknown constant {name!r}; known: "
+                     + ", ".join(c.name for c in CONSTANTS))
+
+
+def variant(name: str, value: float, robot: RobotDescription | None = None,
+            world: World | None = None) -> tuple[RobotDescription, World]:
+    """The (robot, world) pair with constant ``name`` set to ``value``, everything
+    else as given (default: the ERS-7 and the carpet, i.e. at the fit)."""
+    return constant(name).apply(robot or ers7(), world or carpet(), float(value))
+
+
+_FIELDS = {"gain_scale": ("servo", "gain_scale"), "no_load_speed": ("servo", "no_load_speed"),
+           "stall_torque": ("servo", "stall_torque"), "pad_friction": ("world", "friction"),
+           "casing_friction": ("world", "casing_friction")}
+
+
+def current_value(name: str, robot: RobotDescription | None = None,
+                  world: World | None = None) -> float:
+    """The value of constant ``name`` in (robot, world) (default: the ERS-7's and
+    the carpet's defaults, which are the fit)."""
+    constant(name)
+    part, attr = _FIELDS[name]
+    return float(getattr((robot or ers7()).servo if part == "servo" else world or carpet(),
+                         attr))
+
+
+@dataclass(frozen=True)
+class Band:
+    """One identified constant's fit and band, as ``zmpgait calibrate`` reports them.
+
+    Attributes:
+        name: the constant (one of :data:`CONSTANTS`).
+        value: the fit, in the constant's unit.
+        low, high: the band's ends: every fitted walk within :data:`TOLERANCE`
+            of its published speed from ``low`` to ``high``, the other
+            constants at the fit.
+        unit: the constant's unit.
+        low_open, high_open: the band reaches that end of its calibration
+            line, the constant was not tried beyond it: the band may be wider.
+    """
+
+    name: str
+    value: float
+    low: float
+    high: float
+    unit: str = ""
+    low_open: bool = False
+    high_open: bool = False
+
+    def __post_init__(self) -> None:
+        constant(self.name)  # raises on an unknown name
+        where = f"constants.{self.name}"
+        for key in ("value", "low", "high"):
+            v = getattr(self, key)
+            if (isinstance(v, bool) or not isinstance(v, int | float)
+                    or not math.isfinite(v) or v <= 0):
+                raise ValueError(f"{where}.{key} = {v!r}; allowed: a positive finite number "
+                                 "(the servo constants and frictions are positive)")
+        if not self.low <= self.value <= self.high:
+            raise ValueError(f"{where}: low {self.low!r} <= value {self.value!r} <= high "
+                             f"{self.high!r} does not hold: the band must contain the fit")
+
+    def edges(self) -> tuple[tuple[str, float], tuple[str, float]]:
+        """(``"low"``, low), (``"high"``, high)."""
+        return ("low", self.low), ("high", self.high)
+
+
+CALIBRATED: tuple[Band, ...] = (
+    Band("gain_scale", 0.76, 0.5175, 2.1607, "1/rad per OPEN-R P unit"),
+    Band("no_load_speed", 25.0, 16.2024, 50.0, "rad/s", high_open=True),
+    Band("stall_torque", 1.1, 0.9691, 2.2611, "N·m"),
+    Band("pad_friction", 0.9, 0.5, 1.0, "", low_open=True, high_open=True),
+    Band("casing_friction", 0.8, 0.4406, 1.0, "", high_open=True),
+)
+"""The fits and bands of the five constants: the result of ``zmpgait calibrate``
+at its defaults as docs/calibration.md records it (2026-12-13, MuJoCo 4.0.1, 164
+points; ``calibration.json`` key ``constants``, rounded there to 4 decimals).
+Their fit values are the defaults of :data:`zmpgait.robot.ers7.SERVO` and
+:class:`zmpgait.world.World` (a test holds them equal); an ``*_open`` end is
+the end of the constant's line in :data:`CONSTANTS`."""
+
+
+def load_bands(path: str | Path, names: Sequence[str] | None = None) -> tuple[Band, ...]:
+    """The bands of ``names`` (default: all five) from a ``calibration.json``
+    written by ``zmpgait calibrate`` (its ``constants`` and ``lines``).
+
+    Raises:
+        ValueError: the file is unreadable, not JSON, or a constant's entry is
+            missing, not a number, or has an empty band; the message names the
+            field, its value and what is allowed.
+    """
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"calibration file {path}: cannot read it ({exc.strerror})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"calibration file {path} is not JSON: {exc}") from None
+    if not isinstance(d, dict) or not isinstance(d.get("constants"), dict):
+        raise ValueError(f"calibration file {path}: no 'constants' object (a "
+                         "calibration.json of `zmpgait calibrate` has one)")
+    lines = d.get("lines") if isinstance(d.get("lines"), dict) else {}
+    out = []
+    for name in names or [c.name for c in CONSTANTS]:
+        c = d["constants"].get(name)
+        if not isinstance(c, dict):
+            raise ValueError(f"calibration file {path}: constants.{name} is missing; "
+                             "allowed: an object with value, low, high")
+        for key in ("value", "low", "high"):
+            if c.get(key) is None:
+                why = (" (the band is empty: the fit misses a walk by more than "
+                       f"{TOLERANCE:.0%})" if key != "value" and "value" in c else "")
+                raise ValueError(f"calibration file {path}: constants.{name}.{key} = "
+                                 f"{c.get(key)!r}{why}; allowed: a positive number")
+        try:
+            band = Band(name, c["value"], c["low"], c["high"], str(c.get("unit", "")))
+        except ValueError as exc:
+            raise ValueError(f"calibration file {path}: {exc}") from None
+        line = lines.get(name, {}).get("values") if isinstance(lines.get(name), dict) else None
+        if not (isinstance(line, list) and line
+                and all(isinstance(v, int | float) for v in line)):
+            line = constant(name).line
+        out.append(dataclasses.replace(band, low_open=band.low <= min(line),
+                                       high_open=band.high >= max(line)))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class CalibrationConfig:
     """What a calibration runs.

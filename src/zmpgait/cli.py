@@ -259,7 +259,7 @@ def _experiment_gaits(gaits_from: Path | None) -> dict:
 @experiment_app.command("learning")
 def experiment_learning(
     out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/learning"),
-    seeds: Annotated[int, typer.Option(min=1, help="seeds 0..N-1 per genome")] = 3,
+    seeds: Annotated[int, typer.Option(min=1, help="seeds 0..N-1 per genome")] = 5,
     population: Annotated[int, typer.Option(help="population size M")] = 24,
     generations: Annotated[int, typer.Option(help="generation limit")] = 25,
     force: Annotated[bool, typer.Option(help="start every run over")] = False,
@@ -287,6 +287,9 @@ def experiment_weights(
     population: Annotated[int, typer.Option(help="population size M")] = 24,
     generations: Annotated[int, typer.Option(help="generation limit")] = 25,
     force: Annotated[bool, typer.Option(help="start every run over")] = False,
+    learning: Annotated[Path | None, typer.Option(
+        help="a learning experiment folder of the same scale: the weighting equal to its "
+             "weights (sigma-1, the default) takes its runs")] = None,
 ) -> None:
     """Fig. 4 under several fitness weightings: which genome wins, with intervals."""
     from zmpgait.experiments.weights import (
@@ -300,9 +303,30 @@ def experiment_weights(
         cfg = WeightStudyConfig(weightings=tuple(weightings or WEIGHTINGS),
                                 seeds=tuple(range(seeds)), population=population,
                                 generations=generations)
-        d = run_weights(cfg, out, force=force)
+        if learning is not None and not (learning / "learning.json").exists():
+            raise ParameterError(f"--learning {learning}: no learning.json there; run "
+                                 "zmpgait experiment learning --out it first")
+        d = run_weights(cfg, out, force=force, learning=learning)
     typer.echo(format_weights(d))
     typer.echo(f"wrote {out}/weights.json, weights.md, weights.png")
+
+
+@experiment_app.command("start")
+def experiment_start(
+    out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/start"),
+    gaits_from: Annotated[Path | None, typer.Option(
+        "--from", help="a learning experiment folder (its best gaits); default: presets")]
+    = None,
+    trials: Annotated[int, typer.Option(min=1, help="seeded trials per variant")] = 20,
+) -> None:
+    """The start transient: heading change while the gait ramps in, both planners."""
+    from zmpgait.experiments.start import StartConfig, run_start
+
+    with user_errors():
+        gaits = _experiment_gaits(gaits_from)
+        run_start(gaits, StartConfig(trials=trials), out)
+    typer.echo((out / "start.md").read_text())
+    typer.echo(f"wrote {out}/start.json, start.md, start.png")
 
 
 @experiment_app.command("psd")
@@ -340,28 +364,49 @@ def experiment_terrain(
     out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/terrain"),
     speeds: Annotated[list[float] | None, typer.Option(
         help="speeds [mm/s]: --speeds 200 300 400")] = None,
-    trials: Annotated[int, typer.Option(min=1, help="trials per gait and speed")] = 30,
+    trials: Annotated[int, typer.Option(min=1, help="trials per gait, speed and stick kind")] = 30,
     gaits_from: Annotated[Path | None, typer.Option(
         "--from", help="a learning experiment folder (its best gaits); default: presets")]
     = None,
     diameter_trials: Annotated[int, typer.Option(min=0, help="trials per diameter (0: skip)")]
     = 10,
+    sticks: Annotated[list[str] | None, typer.Option(
+        help="stick kinds of Table 1: --sticks fixed loose (default: both)")] = None,
+    sweep_sticks: Annotated[str, typer.Option(
+        help="stick kind of the sparse-to-dense table and the diameter sweep")] = "fixed",
 ) -> None:
-    """Table 1: crossing stick fields, full and partial successes with Wilson intervals."""
+    """Table 1: crossing stick fields, full and partial successes with Wilson intervals.
+
+    Each trial has a flat-ground control (same gait, seed and start); the
+    tables judge every trial by the absolute lane, the lane around the
+    control's path and the heading change, on fixed and on loose sticks.
+    """
     from zmpgait.experiments.terrain import TerrainConfig, run_terrain
+    from zmpgait.terrain import STICK_KINDS
 
     with user_errors():
-        extra = []
+        allowed = ", ".join(STICK_KINDS)
+        extra, extra_kinds = [], []
         for arg in ctx.args:
             try:
                 extra.append(float(arg))
             except ValueError:
-                raise ParameterError(f"unexpected argument {arg!r}; speeds are numbers "
-                                     "[mm/s]") from None
+                if sticks is None:
+                    raise ParameterError(f"unexpected argument {arg!r}; speeds are numbers "
+                                         f"[mm/s], stick kinds (after --sticks) are {allowed}"
+                                         ) from None
+                extra_kinds.append(arg)
         chosen = tuple([*(speeds or []), *extra]) or (200.0, 300.0, 400.0)
+        kinds = tuple([*(sticks or []), *extra_kinds]) or STICK_KINDS
+        for opt, kind in [*(("--sticks", k) for k in kinds), ("--sweep-sticks", sweep_sticks)]:
+            if kind not in STICK_KINDS:
+                raise ParameterError(f"{opt}: {kind!r} is not a stick kind; allowed: {allowed}")
+        if len(set(kinds)) != len(kinds):
+            raise ParameterError(f"--sticks names a kind twice: {' '.join(kinds)}")
         gaits = _experiment_gaits(gaits_from)
         cfg = TerrainConfig(speeds=chosen, trials=trials, diameter_trials=diameter_trials,
-                            diameters=TerrainConfig().diameters if diameter_trials else ())
+                            diameters=TerrainConfig().diameters if diameter_trials else (),
+                            sticks=kinds, sweep_sticks=sweep_sticks)
         run_terrain(gaits, cfg, out)
     typer.echo((out / "terrain.md").read_text())
     typer.echo(f"wrote {out}/terrain.json, terrain.md"
@@ -377,18 +422,65 @@ def experiment_topspeed(
     population: Annotated[int, typer.Option(help="population size M")] = 24,
     generations: Annotated[int, typer.Option(help="generation limit")] = 25,
     repeats: Annotated[int, typer.Option(min=1, help="seeded trials per individual")] = 3,
-    check_trials: Annotated[int, typer.Option(min=1, help="trials of the final check")] = 10,
+    check_trials: Annotated[int, typer.Option(
+        min=1, help="trials of the final check and of each step of the band search")] = 10,
+    band: Annotated[bool, typer.Option(
+        "--band/--no-band", help="measure the top stable speed on the calibrated servo "
+        "constants' band edges (about 1-2 min)")] = True,
+    calibration: Annotated[Path | None, typer.Option(
+        help="take the bands from this calibration.json of `zmpgait calibrate` "
+        "(default: the recorded ones, docs/calibration.md)", dir_okay=False)] = None,
+    band_limits: Annotated[str, typer.Option(
+        help="the band's σ and μ limits: reference (the reference gait's, measured on each "
+        "robot) or fit (the experiment's own, from the fit robot)")] = "reference",
+    band_only: Annotated[bool, typer.Option(
+        "--band-only", help="only the band, on OUT's finished run (its topspeed.json: best "
+        "gait, limits, trial settings); --from, --population, --generations, --repeats "
+        "and --check-trials are then not used")] = False,
 ) -> None:
     """The fastest stable gait, against the paper's 455 mm/s."""
-    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed
+    from zmpgait.experiments.topspeed import TopSpeedConfig, run_topspeed, run_topspeed_band
+
+    def say(line: str) -> None:
+        typer.echo(line, err=True)
 
     with user_errors():
-        gaits = _experiment_gaits(gaits_from)
-        run_topspeed(gaits["zmp"], gaits["kinematic"],
-                     TopSpeedConfig(population=population, generations=generations,
-                                    repeats=repeats, check_trials=check_trials), out)
+        if band_only:
+            if not band:
+                raise ValueError("--band-only and --no-band: nothing to do")
+            run_topspeed_band(out, TopSpeedConfig(band_limits=band_limits), calibration,
+                              progress=say)
+        else:
+            gaits = _experiment_gaits(gaits_from)
+            run_topspeed(gaits["zmp"], gaits["kinematic"],
+                         TopSpeedConfig(population=population, generations=generations,
+                                        repeats=repeats, check_trials=check_trials,
+                                        band=band, band_limits=band_limits), out,
+                         calibration, progress=say)
     typer.echo((out / "topspeed.md").read_text())
-    typer.echo(f"wrote {out}/topspeed.json, topspeed.md, evolve/")
+    typer.echo(f"wrote {out}/topspeed.json, topspeed.md"
+               + (", topspeed_band.png" if band else "") + ("" if band_only else ", evolve/"))
+
+
+@app.command()
+def paper(
+    out: Annotated[Path, typer.Option(help="folder of every experiment and the report")]
+    = Path("runs/paper"),
+    scale: Annotated[str, typer.Option(help="paper (make paper, about 25 min on 2 cores) "
+                                             "or smoke (a minute or two)")] = "paper",
+    step: Annotated[list[str] | None, typer.Option(
+        help="run only this step (repeatable): learning, weights, start, psd, terrain, "
+             "topspeed, report")] = None,
+    videos: Annotated[bool, typer.Option(help="render the best gaits' videos")] = True,
+) -> None:
+    """Every experiment of the paper in order, then the report with the verdicts."""
+    from zmpgait.experiments.paper import STEPS, PaperConfig, run_paper
+
+    with user_errors():
+        cfg = PaperConfig(scale=scale, steps=tuple(step or STEPS), videos=videos)
+        r = run_paper(cfg, out, log=typer.echo)
+    typer.echo(f"whole run {r['wall_s'] / 60:.1f} min; wrote {out}/paper.json and "
+               f"{out}/report/report.html")
 
 
 @app.command()

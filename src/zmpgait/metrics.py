@@ -45,11 +45,15 @@ class FitnessWeights:
     """Weights of the fitness terms: F = v·w_v - δ·w_δ - σ·w_σ - μ·w_μ.
 
     Units: w_v [1], w_δ [mm/s per deg], w_σ [mm/s per m/s³], w_μ [mm/s per %].
+    The defaults, all 1, are the paper's literal ``v - δ - σ - μ`` (it gives
+    no weights nor units) with each term in this project's units (speed
+    mm/s, direction deg, accelerometer change m/s³, frame loss %);
+    ``zmpgait experiment weights`` measures how much the verdicts depend on it.
     """
 
     speed: float = 1.0
     direction: float = 1.0
-    accel_change: float = 0.1
+    accel_change: float = 1.0
     frame_loss: float = 1.0
 
 

@@ -410,3 +410,86 @@ def plot_weights(data: dict, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_start(data: dict, path: str | Path) -> Path:
+    """The start transient: heading change over time and at the ramp's end.
+
+    Args:
+        data: ``start.json`` of :func:`zmpgait.experiments.start.run_start`.
+        path: PNG to write.
+    """
+    path = Path(path)
+    variants = {k: v for k, v in data["variants"].items() if "failed" not in v}
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2), width_ratios=[1.6, 1],
+                               constrained_layout=True)
+    for i, (name, v) in enumerate(variants.items()):
+        t = np.asarray(v["t"])
+        a.plot(t, v["median"], color=f"C{i}", lw=1.6, label=name)
+        a.fill_between(t, v["q25"], v["q75"], color=f"C{i}", alpha=0.2, lw=0)
+        e = np.asarray(v["heading_at_ramp_end_deg"])
+        b.plot(np.full(e.size, i) + np.linspace(-0.15, 0.15, e.size), e, "o", color=f"C{i}",
+               ms=4, alpha=0.75)
+        b.hlines(np.median(e), i - 0.3, i + 0.3, color=f"C{i}", lw=2)
+    if variants:
+        r0, r1 = next(iter(variants.values()))["ramp"]
+        a.axvspan(r0, r1, color="0.9", zorder=0, label="ramp")
+    a.axhline(0.0, color="0.5", lw=0.8)
+    a.set_xlabel("time [s]")
+    a.set_ylabel("heading change since the start [deg]")
+    a.set_title("median and 25-75 % over seeded trials", fontsize=9)
+    a.legend(fontsize=8)
+    b.axhline(0.0, color="0.5", lw=0.8)
+    b.set_xticks(range(len(variants)), list(variants), rotation=20, fontsize=8)
+    b.set_ylabel("heading change at the ramp's end [deg]")
+    b.set_title("per trial; bars are medians", fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_topspeed_band(band: dict, path: str | Path) -> Path:
+    """Top stable speed per robot of the band search, with the fit's and the paper's.
+
+    Args:
+        band: the ``band`` section of ``topspeed.json``
+            (:func:`zmpgait.experiments.topspeed.measure_band`).
+        path: PNG to write.
+    """
+    path = Path(path)
+    rows = band["variants"]
+    fig, a = plt.subplots(figsize=(max(5.0, 1.0 + 0.9 * len(rows)), 4.2),
+                          constrained_layout=True)
+    x = np.arange(len(rows))
+    labels = ["fit" if r["value"] is None else f"{r['constant']}\n{r['edge']} {r['value']:.3g}"
+              for r in rows]
+    for i, r in enumerate(rows):
+        v = r["top_speed_mm_s_mean"]
+        colour = "k" if r["value"] is None else ("C0" if r["edge"] == "low" else "C3")
+        if v is None:  # no stable step: marked on the axis
+            a.plot(i, 0, marker="x", color=colour, ms=8)
+            continue
+        a.errorbar(i, v, yerr=r["top_speed_mm_s_std"] or 0.0, fmt="o", color=colour,
+                   capsize=4)
+        if r["censored"] == "step_bound":  # the top is higher
+            a.annotate("", (i, v * 1.06), (i, v), arrowprops={"arrowstyle": "->",
+                                                             "color": colour})
+    if band.get("fit_mm_s") is not None:
+        a.axhline(band["fit_mm_s"], color="k", lw=0.8, ls="--",
+                  label=f"at the fit {band['fit_mm_s']:.0f} mm/s")
+    a.axhline(band["paper_mm_s"], color="C2", lw=1.2,
+              label=f"paper {band['paper_mm_s']:.0f} mm/s (real ERS-7)")
+    if band.get("low_mm_s") is not None:
+        a.axhspan(band["low_mm_s"], band["high_mm_s"], color="0.9", zorder=0,
+                  label="band over the robots")
+    a.set_xticks(x, labels, fontsize=7)
+    a.set_ylabel("top stable speed [mm/s] (mean ± std over the trials)")
+    top = [r["top_speed_mm_s_mean"] for r in rows if r["top_speed_mm_s_mean"] is not None]
+    a.set_ylim(0, 1.15 * max([band["paper_mm_s"], *top]))
+    a.set_title("top stable speed on the calibrated constants' band edges, limits: "
+                f"{band.get('limits', 'fit')} (x: none stable; arrow: at the step bound)",
+                fontsize=8)
+    a.legend(fontsize=7, loc="lower right")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

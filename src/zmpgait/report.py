@@ -1,10 +1,12 @@
 """One report of the experiments: a self-contained HTML page and Markdown.
 
 ``zmpgait report RUN_DIR... --out DIR`` reads the experiment folders it is
-given (learning, psd, terrain, topspeed; recognised by their data files),
-and writes ``DIR/report.md`` (figures and videos beside it) and
+given (learning, weights, start, psd, terrain, topspeed; recognised by their
+data files), and writes ``DIR/report.md`` (figures and videos beside it) and
 ``DIR/report.html`` (everything embedded). Every section shows our numbers
-beside the paper's and the configuration and seeds that produced them. With a
+beside the paper's and the configuration and seeds that produced them; the
+page opens with the verdict on each of the paper's four claims
+(:mod:`zmpgait.experiments.verdicts`, also ``verdicts.json``). With a
 learning folder, short videos of both best gaits on flat carpet and on a stick
 field are rendered (skipped, with a note, if no offscreen GL is available).
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -47,11 +50,15 @@ def _psd(d: Path) -> list[Block]:
                                                              strict=True))
         rows.append([name, f"{g['matched_speed_mm_s']:.0f} mm/s", bp,
                      f"{g['total_mean'][3]:.2f} ± {g['total_std'][3]:.2f}"])
+    cadence = (f"at one period, {data['period_s']:.3f} s (same cadence)"
+               if data.get("cadence") == "matched" else
+               "each at its own period" + (f" ({data['note']})" if data.get("note") else ""))
     blocks: list[Block] = [
         ("h2", "Acceleration spectra (paper Fig. 5)"),
         ("p", f"Both gaits brought to {data['config']['speed']:.0f} mm/s measured on flat "
-              f"carpet; {data['config']['trials']} seeded trials each; Welch PSD of the body "
-              "accelerometer. The paper: the ZMP gait's vibration is clearly lower."),
+              f"carpet, {cadence}; {data['config']['trials']} seeded trials each; Welch PSD "
+              "of the body accelerometer. The paper: the ZMP gait's vibration is clearly "
+              "lower."),
         ("img", d / "psd.png"), ("table", rows)]
     if "ratio" in data:
         r = data["ratio"]
@@ -60,7 +67,29 @@ def _psd(d: Path) -> list[Block]:
                                         zip(r["band_of_means"], r["band_min"], r["band_max"],
                                             strict=True))
                             + " (ratio of means [lowest, highest per-trial ratio])."))
+    own = data.get("own_cadence")
+    if own and own.get("ratio"):
+        periods = ", ".join(f"{n} {g['period_s']:.3f} s" for n, g in own["gaits"].items())
+        blocks.append(("p", f"At their own evolved periods ({periods}) the ratio is "
+                            + ", ".join(f"{m:.2f}" for m in own["ratio"]["band_of_means"])
+                            + " (x, y, z, magnitude)."))
     return blocks
+
+
+def _weights(d: Path) -> list[Block]:
+    blocks: list[Block] = [("h2", "Fitness-weight study"),
+                           ("p", "The learning experiment under several weightings of the "
+                                 "fitness terms; per weighting, which genome reaches the "
+                                 "higher best fitness over the seeds."),
+                           ("md", (d / "weights.md").read_text())]
+    if (d / "weights.png").exists():
+        blocks.append(("img", d / "weights.png"))
+    return blocks
+
+
+def _start(d: Path) -> list[Block]:
+    return [("h2", "Start transient"), ("md", (d / "start.md").read_text()),
+            ("img", d / "start.png")]
 
 
 def _terrain(d: Path) -> list[Block]:
@@ -75,8 +104,8 @@ def _topspeed(d: Path) -> list[Block]:
     return [("h2", "Top speed"), ("md", (d / "topspeed.md").read_text())]
 
 
-KINDS = {"learning.json": _learning, "psd.json": _psd, "terrain.json": _terrain,
-         "topspeed.json": _topspeed}
+KINDS = {"learning.json": _learning, "weights.json": _weights, "start.json": _start,
+         "psd.json": _psd, "terrain.json": _terrain, "topspeed.json": _topspeed}
 
 
 def _videos(learning: Path, out: Path) -> list[Block]:
@@ -107,14 +136,23 @@ def _videos(learning: Path, out: Path) -> list[Block]:
 
 def build_report(run_dirs: list[Path], out: Path, videos: bool = True) -> tuple[Path, Path]:
     """Write report.md and report.html into ``out``; return their paths."""
+    from zmpgait.experiments.verdicts import claims, claims_json, format_claims, gather
+
     out.mkdir(parents=True, exist_ok=True)
     blocks: list[Block] = [("h1", "zmpgait: the paper's experiments in simulation")]
+    for d in run_dirs:
+        if not any((d / f).exists() for f in KINDS):
+            raise ValueError(f"{d} holds no experiment data (one of {', '.join(KINDS)})")
+    found_claims = claims(gather(run_dirs))
+    if found_claims:
+        blocks += [("h2", "What agrees with the paper and what does not"),
+                   ("md", format_claims(found_claims))]
+        (out / "verdicts.json").write_text(json.dumps(claims_json(found_claims), indent=1)
+                                           + "\n")
+        (out / "verdicts.md").write_text(format_claims(found_claims))
     learning = None
     for d in run_dirs:
-        found = [f for f in KINDS if (d / f).exists()]
-        if not found:
-            raise ValueError(f"{d} holds no experiment data (one of {', '.join(KINDS)})")
-        for f in found:
+        for f in [f for f in KINDS if (d / f).exists()]:
             blocks += KINDS[f](d)
             data = json.loads((d / f).read_text())
             blocks.append(("code", json.dumps(data.get("config", {
@@ -160,7 +198,8 @@ def _md_table_to_html(text: str) -> str:
     out, rows = [], []
     for line in text.splitlines() + [""]:
         if line.startswith("|"):
-            cells = [html.escape(x.strip()) for x in line.strip("|").split("|")]
+            cells = [re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", html.escape(x.strip()))
+                     for x in line.strip("|").split("|")]
             if not all(set(x) <= {"-"} for x in cells):
                 rows.append(cells)
             continue

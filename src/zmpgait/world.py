@@ -2,6 +2,11 @@
 
 Kept apart from the robot (:mod:`zmpgait.robot.mjcf`): :func:`scene_mjcf`
 adds a world to a robot document; :func:`build_model` compiles the pair.
+
+Sticks (:mod:`zmpgait.terrain`) are cylinder geoms named ``stick{i}``: fixed
+ones in the world body, loose ones each in a free body ``stick{i}`` (free
+joint ``stick{i}``, after the robot's in ``qpos``), resting on the carpet
+through an explicit contact pair with the floor, asleep until touched.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from zmpgait.robot.mjcf import (
     robot_mjcf,
     to_xml,
 )
-from zmpgait.terrain import StickField, stick_layout
+from zmpgait.terrain import PARK_X, PARK_Z, StickField, stick_layout
 
 
 @dataclass(frozen=True)
@@ -47,6 +52,9 @@ class World:
         timestep: physics step [s]; divides the 8 ms motion frame.
         sticks: a stick field on the carpet (:mod:`zmpgait.terrain`), or None.
         terrain_seed: the seed its layout is drawn from.
+        sticks_parked: every stick of ``sticks`` parked off the path: flat
+            carpet in a model of the field's sizes (the flat-ground control,
+            which runs in the same rollout batch as the field's trials).
     """
 
     name: str = "carpet"
@@ -57,6 +65,7 @@ class World:
     timestep: float = 0.002
     sticks: StickField | None = None
     terrain_seed: int = 0
+    sticks_parked: bool = False
 
     def __post_init__(self) -> None:
         for name in ("friction", "casing_friction"):
@@ -98,16 +107,7 @@ def scene_mjcf(robot: RobotDescription, world: World) -> ET.Element:
          contype=WORLD_CONTYPE, conaffinity=ROBOT_CONTYPE, priority=1)
     if world.sticks is not None:
         _sub(asset, "material", name="wood", rgba="0.62 0.45 0.27 1")
-        for i, (x, y, yaw, r, half) in enumerate(stick_layout(world.sticks, world.terrain_seed)):
-            # a cylinder's axis is its z: turn it onto the y axis, then by yaw
-            c, s_ = math.cos(yaw / 2), math.sin(yaw / 2)
-            q = (c * math.cos(math.pi / 4), c * math.sin(math.pi / 4),
-                 s_ * math.sin(math.pi / 4), s_ * math.cos(math.pi / 4))
-            _sub(body, "geom", name=f"stick{i}", type="cylinder", size=f"{r:.12g} {half:.12g}",
-                 pos=f"{x:.12g} {y:.12g} {r:.12g}", quat=" ".join(f"{v:.12g}" for v in q),
-                 material="wood", friction=f"{world.friction:.12g} {world.torsional_friction:.12g}"
-                 f" {world.rolling_friction:.12g}", contype=WORLD_CONTYPE,
-                 conaffinity=ROBOT_CONTYPE, priority=1)
+        _add_sticks(root, body, robot, world, world.sticks)
     # The robot's plastic casing meets the carpet with its own friction: its
     # geoms (the casing class) take priority over the floor, the rubber paws do not.
     casing = root.find(f"default/default[@class='{CASING_CLASS}']/geom")
@@ -119,6 +119,69 @@ def scene_mjcf(robot: RobotDescription, world: World) -> ET.Element:
     _sub(trunk, "camera", name="track", mode="trackcom", pos="0.25 -0.55 0.25",
          xyaxes="0.91 0.41 0 -0.15 0.33 0.93")
     return root
+
+
+def _stick_quat(yaw: float) -> tuple[float, float, float, float]:
+    """A cylinder's axis is its z: turn it onto the y axis, then by ``yaw`` about z."""
+    c, s_ = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (c * math.cos(math.pi / 4), c * math.sin(math.pi / 4),
+            s_ * math.sin(math.pi / 4), s_ * math.cos(math.pi / 4))
+
+
+def _add_sticks(root: ET.Element, body: ET.Element, robot: RobotDescription, world: World,
+                field: StickField) -> None:
+    """The field's sticks: fixed geoms in the world body, or free bodies of wood.
+
+    Paws and casing meet a stick, fixed or loose, as they meet the carpet
+    (the stick geom has the floor's friction and priority). A loose stick
+    meets the carpet through an explicit contact pair with the wood-on-carpet
+    friction (``field.carpet_friction``, ``carpet_rolling``; the carpet's
+    torsional friction; the robot's contact softness); loose sticks do not
+    touch each other (a layout may cross two, which would then burst apart).
+
+    Loose sticks start asleep (MuJoCo's sleeping islands: the world enables
+    the ``sleep`` flag, each stick body is ``sleep="init"``): a stick resting
+    where it lies costs nothing until the robot touches it, which wakes it,
+    and it falls asleep again once at rest. The sleep state lives in mjData,
+    so every trial needs a fresh one (:class:`zmpgait.sim.trial.Simulator`
+    gives it). A parked loose stick floats at ``PARK_Z`` with gravity
+    compensated and no collisions: it never wakes, never moves.
+    """
+    grip = (f"{world.friction:.12g} {world.torsional_friction:.12g} "
+            f"{world.rolling_friction:.12g}")
+    contact = root.find("contact")
+    if field.loose:
+        if contact is None:
+            contact = _sub(root, "contact")
+        option = root.find("option")
+        assert option is not None
+        _sub(option, "flag", sleep="enable")
+    c = robot.contact
+    for i, (x, y, yaw, r, half) in enumerate(stick_layout(field, world.terrain_seed,
+                                                         parked=world.sticks_parked)):
+        quat = " ".join(f"{v:.12g}" for v in _stick_quat(yaw))
+        size = f"{r:.12g} {half:.12g}"
+        if not field.loose:
+            _sub(body, "geom", name=f"stick{i}", type="cylinder", size=size,
+                 pos=f"{x:.12g} {y:.12g} {r:.12g}", quat=quat, material="wood", friction=grip,
+                 contype=WORLD_CONTYPE, conaffinity=ROBOT_CONTYPE, priority=1)
+            continue
+        parked = x == PARK_X
+        stick = _sub(body, "body", name=f"stick{i}",
+                     pos=f"{x:.12g} {y:.12g} {PARK_Z if parked else r:.12g}", quat=quat,
+                     sleep="init", **({"gravcomp": 1} if parked else {}))
+        _sub(stick, "freejoint", name=f"stick{i}")
+        _sub(stick, "geom", name=f"stick{i}", type="cylinder", size=size,
+             density=f"{field.density:.12g}", material="wood", friction=grip,
+             contype=0 if parked else WORLD_CONTYPE, conaffinity=0 if parked else ROBOT_CONTYPE,
+             priority=1)
+        assert contact is not None
+        mu, roll = field.carpet_friction, field.carpet_rolling
+        _sub(contact, "pair", geom1=f"stick{i}", geom2="floor", condim=6,
+             friction=f"{mu:.12g} {mu:.12g} {world.torsional_friction:.12g} {roll:.12g} "
+                      f"{roll:.12g}",
+             solref=" ".join(f"{v:.12g}" for v in c.solref),
+             solimp=" ".join(f"{v:.12g}" for v in c.solimp))
 
 
 def scene_xml(robot: RobotDescription | None = None, world: World | None = None) -> str:

@@ -30,8 +30,9 @@ from typing import Protocol
 
 from zmpgait.gait.params import GaitParams
 from zmpgait.metrics import MetricsConfig, measure
+from zmpgait.robot.ers7 import RobotDescription
 from zmpgait.sim.trace import Trace
-from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
+from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure, trial_controls
 
 EVALUATORS = ("serial", "threaded", "process")
 
@@ -78,6 +79,19 @@ def evaluate_gaits(sim: Simulator, gaits: Sequence[GaitParams], seeds: Sequence[
     out = sim.run(factories, trial, seeds, post=score)
     return [Evaluation(-math.inf, False, r.reason) if isinstance(r, TrialFailure) else r
             for r in out]
+
+
+def plannable(gait: GaitParams, robot: RobotDescription, trial: TrialConfig) -> str:
+    """Why ``gait`` cannot be planned for ``trial`` (its own planner, every paw
+    target of every motion frame reachable), or ``""`` if it can; the check a
+    trial makes before its rollout, without the rollout."""
+    from zmpgait.gait.planners import make_planner
+
+    try:
+        trial_controls(make_planner(gait, robot), trial, robot.motion_frame)
+    except ValueError as exc:  # InfeasibleGait, ParameterError
+        return str(exc)
+    return ""
 
 
 class Evaluator(Protocol):

@@ -20,6 +20,11 @@ individual that could not walk). PAPER.md section 3:
 
   and clipped into the gene bounds;
 - stop at the generation limit or when the best reaches ``fitness_threshold``.
+- feasibility screen: with an ``accept`` test (the run's: can the gait be
+  planned, every paw target reachable), an initial draw or a child that fails
+  it is drawn again, up to ``screen_draws`` times, before it costs a trial,
+  so that every genome spends its trials on gaits that can walk;
+  ``screened`` counts the draws rejected, ``drawn`` all draws.
 - ``random_zmp_init = false`` perturbs the seed's ZMP genes like the others
   instead of drawing them uniformly (the paper draws them at random);
 - optional re-evaluation of the survivors each generation (noisy fitness):
@@ -29,6 +34,7 @@ individual that could not walk). PAPER.md section 3:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -61,10 +67,12 @@ class GAConfig:
     init_rounds: int = 10
     reevaluate: str = "none"
     random_zmp_init: bool = True
+    screen_draws: int = 20
 
     def __post_init__(self) -> None:
         checks = [
             ("population", 2, 10_000), ("generations", 0, 100_000), ("init_rounds", 1, 1000),
+            ("screen_draws", 0, 1000),
         ]
         for name, lo, hi in checks:
             v = getattr(self, name)
@@ -101,11 +109,14 @@ class ElitistGA:
         uniform_init: genes drawn uniformly (not around the seed) at start,
             ``(n,)`` bool (the ZMP genes).
         rng: the random generator; all randomness comes from it.
+        accept: feasibility test of a gene vector (None: every draw is kept);
+            it must be deterministic, for exact resumes.
     """
 
     def __init__(self, cfg: GAConfig, low: NDArray, high: NDArray, seed: NDArray,
                  uniform_init: NDArray | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+                 rng: np.random.Generator | None = None,
+                 accept: Callable[[NDArray], bool] | None = None) -> None:
         self.cfg = cfg
         self.low = np.asarray(low, float)
         self.high = np.asarray(high, float)
@@ -114,6 +125,9 @@ class ElitistGA:
         self.uniform_init = (np.zeros(n, bool) if uniform_init is None
                              else np.asarray(uniform_init, bool))
         self.rng = rng or np.random.default_rng(0)
+        self.accept = accept
+        self.screened = 0  # draws rejected by the feasibility screen
+        self.drawn = 0  # every draw, screened or kept
         self.population = np.empty((0, n))
         self.fitness = np.empty(0)
         self.evals = np.empty(0, int)
@@ -134,11 +148,14 @@ class ElitistGA:
             draws = self._perturbed(cfg.population)
             if self.init_round == 0:
                 draws[0] = self.seed
+            for i in range(1 if self.init_round == 0 else 0, draws.shape[0]):
+                draws[i] = self._screen(draws[i], lambda: self._perturbed(1)[0])
             self._asked = {"kind": "init", "x": draws}
             return draws.copy()
         order = np.argsort(-self.fitness, kind="stable")
         elite = order[: cfg.elite]
-        children = np.stack([self._child(elite) for _ in range(cfg.population - cfg.elite)])
+        children = np.stack([self._screen(self._child(elite), lambda: self._child(elite))
+                             for _ in range(cfg.population - cfg.elite)])
         x = children
         if cfg.reevaluate != "none":
             x = np.concatenate([children, self.population[elite]])
@@ -210,6 +227,25 @@ class ElitistGA:
         x = np.where(self.uniform_init, uni, x)
         return np.clip(x, self.low, self.high)
 
+    def _screen(self, x: NDArray, redraw: Callable[[], NDArray]) -> NDArray:
+        """``x``, or the first of up to ``screen_draws`` redraws that passes
+        :attr:`accept` (the last one if none does)."""
+        self.drawn += 1
+        if self.accept is None:
+            return x
+        for _ in range(self.cfg.screen_draws):
+            if self.accept(x):
+                return x
+            self.screened += 1
+            x = redraw()
+            self.drawn += 1
+        return x
+
+    @property
+    def screened_share(self) -> float:
+        """Share of all draws that the feasibility screen rejected."""
+        return self.screened / self.drawn if self.drawn else 0.0
+
     def _genes_to_change(self) -> NDArray[np.bool_]:
         n = self.seed.size
         mask = self.rng.random(n) < self.cfg.gene_probability
@@ -252,6 +288,8 @@ class ElitistGA:
             "init_round": self.init_round,
             "phase": self.phase,
             "rng": self.rng.bit_generator.state,
+            "screened": self.screened,
+            "drawn": self.drawn,
         }
 
     def load_state(self, state: dict[str, Any]) -> None:
@@ -264,4 +302,6 @@ class ElitistGA:
         self.init_round = int(state["init_round"])
         self.phase = state["phase"]
         self.rng.bit_generator.state = state["rng"]
+        self.screened = int(state.get("screened", 0))
+        self.drawn = int(state.get("drawn", 0))
         self._asked = None

@@ -34,12 +34,13 @@ from typing import Any
 import numpy as np
 
 from zmpgait.evolve.config import EvolveConfig, config_from_dict
-from zmpgait.evolve.evaluate import Evaluation, make_evaluator
+from zmpgait.evolve.evaluate import Evaluation, make_evaluator, plannable
 from zmpgait.evolve.ga import ElitistGA
 from zmpgait.evolve.genome import Genome
 from zmpgait.evolve.objective import ObjectiveEvaluator
 from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
+from zmpgait.robot.ers7 import ers7
 from zmpgait.tomlio import read_toml
 
 CHECKPOINT_VERSION = 1
@@ -113,7 +114,7 @@ class Evolution:
         self.ga = ElitistGA(cfg.ga, self.genome.low, self.genome.high,
                             self.genome.encode(self.genome.seed),
                             uniform_init=self.genome.is_zmp_gene() & cfg.ga.random_zmp_init,
-                            rng=ga_rng)
+                            rng=ga_rng, accept=self._plannable if cfg.ga.screen_draws else None)
         self.trials = 0
         self.wall_s = 0.0
         self.seed_eval: dict[str, Any] | None = None
@@ -123,6 +124,12 @@ class Evolution:
             self._load_checkpoint()
         else:
             self._create(force)
+
+    def _plannable(self, x: np.ndarray) -> bool:
+        """The GA's feasibility screen: can the decoded gait be planned?"""
+        if not hasattr(self, "_robot"):
+            self._robot = ers7()
+        return not plannable(self.genome.decode(x), self._robot, self.cfg.trial)
 
     # -- folder ---------------------------------------------------------------
     @property
@@ -261,6 +268,7 @@ class Evolution:
         return {"generation": self.ga.generation, "best": float(f.max()),
                 "median": float(np.median(f)), "mean": float(f.mean()),
                 "invalid": int(np.sum(~np.isfinite(self.ga.fitness))),
+                "screened": self.ga.screened, "drawn": self.ga.drawn,
                 "best_speed_mm_s": (self.best_record or {}).get("speed_mm_s"),
                 "trials": self.trials, "wall_s": self.wall_s}
 
@@ -274,6 +282,10 @@ class Evolution:
                         s["mean"], self.trials, self.trials / max(self.wall_s, 1e-9))
 
     # -- results --------------------------------------------------------------
+    def _invalid_trials(self) -> dict[str, int]:
+        """Invalid trials of the run by the first word(s) of their reason."""
+        return _count_invalid(self.individuals)
+
     def finish(self) -> dict[str, Any]:
         """Write best_gait.toml, summary.json and the learning curve."""
         best_x, best_f = self.ga.best()
@@ -287,12 +299,27 @@ class Evolution:
             "seed_fitness": (self.seed_eval or {}).get("fitness"),
             "seed_speed_mm_s": (self.seed_eval or {}).get("speed_mm_s"),
             "trials": self.trials, "generations": self.ga.generation,
+            "screened": self.ga.screened, "drawn": self.ga.drawn,
+            "screened_share": self.ga.screened_share,
+            "invalid_trials": self._invalid_trials(),
             "wall_s": self.wall_s, "trials_per_s": self.trials / max(self.wall_s, 1e-9),
             "best_gait": "best_gait.toml",
         }
         atomic_write(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
         plot_run(self.out)
         return summary
+
+
+def _count_invalid(path: Path) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    with open(path) as f:
+        for line in f:
+            r = json.loads(line)
+            if not r["valid"]:
+                why = next((k for k in ("infeasible", "fell", "unstable", "too short")
+                            if k in r["reason"]), "other")
+                counts[why] = counts.get(why, 0) + 1
+    return counts
 
 
 def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:

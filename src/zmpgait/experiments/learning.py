@@ -28,7 +28,7 @@ GENOMES = ("zmp", "kinematic")
 class LearningConfig:
     """Scale of the learning-curve experiment."""
 
-    seeds: tuple[int, ...] = (0, 1, 2)
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     population: int = 24
     generations: int = 25
     evolve: EvolveConfig = dataclasses.field(default_factory=EvolveConfig)
@@ -75,12 +75,15 @@ def gather(out: str | Path, cfg: LearningConfig) -> dict[str, Any]:
                          "best_fitness": summary["best_fitness"],
                          "best_speed_mm_s": summary["best_speed_mm_s"],
                          "seed_fitness": summary["seed_fitness"],
-                         "trials": summary["trials"]})
+                         "trials": summary["trials"],
+                         "screened_share": summary.get("screened_share", 0.0),
+                         "invalid_trials": summary.get("invalid_trials", {})})
         best = max(runs, key=lambda r: r["best_fitness"])
         shutil.copyfile(out / best["folder"] / "best_gait.toml", out / f"best_{genome}.toml")
         fit = np.array([r["best_fitness"] for r in runs])
         data["genomes"][genome] = {
             "runs": runs, "best_of_seeds": best["folder"],
+            "screened_share_median": float(np.median([r["screened_share"] for r in runs])),
             "best_fitness_median": float(np.median(fit)),
             "best_fitness_min": float(fit.min()), "best_fitness_max": float(fit.max()),
         }

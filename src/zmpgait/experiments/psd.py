@@ -2,12 +2,16 @@
 
 Both gaits are first brought to the same *measured* speed by their step
 length (a secant search on the speed command, each step a deterministic
-trial, reporting the speed it reached); then each walks ``trials`` seeded
+trial, reporting the speed it reached) and, where both can walk it, at the
+same period (cadence): a gait's vibration depends on its step frequency as
+much as on its planner (:func:`match_pair`; when no common period works,
+each keeps its own and the result says why). Then each walks ``trials`` seeded
 trials (small random start heading and joint offsets, so the trials differ)
 and the body accelerometer's power spectral density is estimated with
 Welch's method (scipy) for each axis and for the magnitude. Band power is
 the PSD integrated over the band; the table gives its mean and standard
-deviation over trials and the ratio ZMP / kinematic.
+deviation over trials and the ratio ZMP / kinematic. With matched cadence,
+``own_cadence`` repeats the comparison with each gait at its evolved period.
 
 Data first: ``psd.npz`` (frequencies, every trial's spectra) and ``psd.json``
 (search history, speeds, band powers); ``psd.png`` is drawn from them.
@@ -24,7 +28,7 @@ import numpy as np
 from scipy.signal import welch
 
 from zmpgait.evolve.run import atomic_write
-from zmpgait.gait.params import GaitParams, Locus, ParameterError, field_bounds
+from zmpgait.gait.params import GaitParams, Locus, ParameterError, Timing, field_bounds
 from zmpgait.gait.planners import make_planner
 from zmpgait.metrics import MetricsConfig, measure
 from zmpgait.sim.trace import Trace
@@ -163,52 +167,125 @@ def band_power(f: np.ndarray, p: np.ndarray, band: tuple[float, float]) -> np.nd
     return np.trapezoid(p[..., sel], f[sel], axis=-1)
 
 
+def match_pair(sim: Simulator, gaits: dict[str, GaitParams], speed: float,
+               tolerance: float = 0.05, max_search: int = 8, duration: float = 10.0
+               ) -> dict[str, Any]:
+    """Every gait at the same measured ``speed`` and, where possible, one cadence.
+
+    The common period tried first is the first gait's (the ZMP gait's, the one
+    the comparison is about), then each other gait's, then shorter ones (the
+    shortest of those times 0.9, 0.8, 0.7, down to the period's lower bound:
+    a shorter period reaches the speed with a shorter, reachable step); at a
+    period every gait is brought to ``speed`` by its step length
+    (:func:`match_speed`). If no period works for all, each gait keeps its
+    own period and ``note`` says why.
+
+    Returns:
+        ``cadence`` (``matched`` or ``own``), ``period_s`` (the common period,
+        or None), ``note``, ``tried`` (period -> what failed) and ``gaits``:
+        name -> (gait, measured speed [mm/s], search history).
+    """
+    tried: dict[str, str] = {}
+    own_periods = [g.timing.period for g in gaits.values()]
+    low = field_bounds(Timing)["period"].low
+    shorter = [p for p in (f * min(own_periods) for f in (0.9, 0.8, 0.7)) if p >= low]
+    for period in dict.fromkeys([*own_periods, *shorter]):
+        found: dict[str, tuple[GaitParams, float, list[dict[str, float]]]] = {}
+        for name, gait in gaits.items():
+            at = dataclasses.replace(gait, timing=dataclasses.replace(gait.timing,
+                                                                       period=period))
+            try:
+                found[name] = match_speed(sim, at, speed, tolerance, max_search, duration)
+            except ParameterError as exc:
+                tried[f"{period:.3f}"] = f"{name}: {exc}"
+                break
+        else:
+            return {"cadence": "matched", "period_s": period, "note": "", "tried": tried,
+                    "gaits": found}
+    own = {name: match_speed(sim, g, speed, tolerance, max_search, duration)
+           for name, g in gaits.items()}
+    note = "no common period: " + "; ".join(f"at {p} s {why}" for p, why in tried.items())
+    return {"cadence": "own", "period_s": None, "note": note, "tried": tried, "gaits": own}
+
+
+def _own_cadence(sim: Simulator, gaits: dict[str, GaitParams], cfg: PsdConfig
+                 ) -> dict[str, Any]:
+    return {"cadence": "own", "period_s": None, "note": "", "tried": {},
+            "gaits": {name: match_speed(sim, g, cfg.speed, cfg.tolerance, cfg.max_search,
+                                        cfg.duration) for name, g in gaits.items()}}
+
+
+def _spectra(sim: Simulator, matched: dict[str, Any], cfg: PsdConfig
+             ) -> tuple[dict[str, Any], dict[str, np.ndarray], np.ndarray]:
+    """The repeated trials of every matched gait: per-gait results, spectra, f."""
+    out: dict[str, Any] = {}
+    spectra: dict[str, np.ndarray] = {}
+    freqs = np.empty(0)
+    trial = TrialConfig(duration=cfg.duration, start_yaw_deg=cfg.start_yaw_deg,
+                        start_joint_deg=cfg.start_joint_deg)
+    seeds = list(range(1, cfg.trials + 1))
+    for name, (gait, speed, history) in matched.items():
+        traces = sim.run([make_planner(gait, sim.robot) for _ in seeds], trial, seeds)
+        per_trial, speeds, psds = [], [], []
+        for tr in traces:
+            if isinstance(tr, TrialFailure):
+                raise ParameterError(f"gait {name!r}: {tr.reason}")
+            m = measure(tr, gait.timing.period, MetricsConfig(cop_support=False))
+            f, p = accel_psd(tr, tr.walk_start + 0.5, cfg.nperseg)
+            freqs = f
+            psds.append(p)
+            speeds.append(m.speed_mm_s)
+            per_trial.append({"band": band_power(f, p, cfg.band).tolist(),
+                              "total": band_power(f, p, (0.0, f[-1])).tolist(),
+                              "fell": m.fell})
+        spectra[name] = np.stack(psds)
+        band = np.array([t["band"] for t in per_trial])
+        total = np.array([t["total"] for t in per_trial])
+        out[name] = {
+            "gait": gait.to_dict(), "period_s": gait.timing.period,
+            "step_length_mm": gait.locus.step_length, "search": history,
+            "matched_speed_mm_s": speed, "trial_speeds_mm_s": speeds, "trials": per_trial,
+            "band_mean": band.mean(axis=0).tolist(), "band_std": band.std(axis=0).tolist(),
+            "total_mean": total.mean(axis=0).tolist(),
+            "total_std": total.std(axis=0).tolist(),
+        }
+    return out, spectra, freqs
+
+
+def _ratio(gaits: dict[str, Any]) -> dict[str, Any] | None:
+    names = list(gaits)
+    if len(names) != 2:
+        return None
+    a, b = (np.array([t["band"] for t in gaits[n]["trials"]]) for n in names)
+    r = a / b
+    return {"of": f"{names[0]} / {names[1]}", "band_of_means": (a.mean(0) / b.mean(0)).tolist(),
+            "band_min": r.min(0).tolist(), "band_max": r.max(0).tolist(),
+            "total_of_means": (np.array([t["total"] for t in gaits[names[0]]["trials"]]).mean(0)
+                               / np.array([t["total"] for t in gaits[names[1]]["trials"]])
+                               .mean(0)).tolist()}
+
+
 def run_psd(gaits: dict[str, GaitParams], cfg: PsdConfig, out: str | Path) -> dict[str, Any]:
-    """Match the speeds, walk the repeated trials, write data and figure."""
+    """Match speed and cadence, walk the repeated trials, write data and figure.
+
+    The main comparison (``gaits``, ``ratio``, the figure) is at one speed and,
+    where possible, one period (:func:`match_pair`; ``cadence`` says which);
+    ``own_cadence`` repeats it with every gait at its own evolved period.
+    """
     from zmpgait.plots import plot_psd
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    result: dict[str, Any] = {"config": dataclasses.asdict(cfg), "gaits": {}}
-    spectra: dict[str, np.ndarray] = {}
-    freqs = None
+    result: dict[str, Any] = {"config": dataclasses.asdict(cfg)}
     with Simulator() as sim:
-        for name, gait in gaits.items():
-            matched, speed, history = match_speed(sim, gait, cfg.speed, cfg.tolerance,
-                                                  cfg.max_search, cfg.duration)
-            trial = TrialConfig(duration=cfg.duration, start_yaw_deg=cfg.start_yaw_deg,
-                                start_joint_deg=cfg.start_joint_deg)
-            seeds = list(range(1, cfg.trials + 1))
-            traces = sim.run([make_planner(matched, sim.robot) for _ in seeds], trial, seeds)
-            per_trial, speeds, psds = [], [], []
-            for tr in traces:
-                if isinstance(tr, TrialFailure):
-                    raise ParameterError(f"gait {name!r}: {tr.reason}")
-                m = measure(tr, matched.timing.period, MetricsConfig(cop_support=False))
-                f, p = accel_psd(tr, tr.walk_start + 0.5, cfg.nperseg)
-                freqs = f
-                psds.append(p)
-                speeds.append(m.speed_mm_s)
-                per_trial.append({"band": band_power(f, p, cfg.band).tolist(),
-                                  "total": band_power(f, p, (0.0, f[-1])).tolist(),
-                                  "fell": m.fell})
-            spectra[name] = np.stack(psds)
-            band = np.array([t["band"] for t in per_trial])
-            total = np.array([t["total"] for t in per_trial])
-            result["gaits"][name] = {
-                "gait": matched.to_dict(), "search": history, "matched_speed_mm_s": speed,
-                "trial_speeds_mm_s": speeds, "trials": per_trial,
-                "band_mean": band.mean(axis=0).tolist(), "band_std": band.std(axis=0).tolist(),
-                "total_mean": total.mean(axis=0).tolist(),
-                "total_std": total.std(axis=0).tolist(),
-            }
-    names = list(gaits)
-    if len(names) == 2:
-        a, b = (np.array([t["band"] for t in result["gaits"][n]["trials"]]) for n in names)
-        ratio = a / b
-        result["ratio"] = {"of": f"{names[0]} / {names[1]}",
-                           "band_of_means": (a.mean(0) / b.mean(0)).tolist(),
-                           "band_min": ratio.min(0).tolist(), "band_max": ratio.max(0).tolist()}
+        pair = match_pair(sim, gaits, cfg.speed, cfg.tolerance, cfg.max_search, cfg.duration)
+        result.update({k: pair[k] for k in ("cadence", "period_s", "note", "tried")})
+        result["gaits"], spectra, freqs = _spectra(sim, pair["gaits"], cfg)
+        if (r := _ratio(result["gaits"])) is not None:
+            result["ratio"] = r
+        if pair["cadence"] == "matched" and len({g.timing.period for g in gaits.values()}) > 1:
+            own, _, _ = _spectra(sim, _own_cadence(sim, gaits, cfg)["gaits"], cfg)
+            result["own_cadence"] = {"gaits": own, "ratio": _ratio(own)}
     np.savez(out / "psd.npz", f=freqs, **{f"psd_{n}": s for n, s in spectra.items()})
     atomic_write(out / "psd.json", json.dumps(result, indent=1) + "\n")
     plot_psd(dict(np.load(out / "psd.npz")), json.loads((out / "psd.json").read_text()), AXES,

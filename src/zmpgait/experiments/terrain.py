@@ -1,13 +1,34 @@
 """Table 1: crossing a field of sticks, ZMP against kinematic gait.
 
-For each gait and speed, the gait is brought to the speed on flat carpet (the
-same secant search as the spectra experiment), then walks ``trials`` trials
+For each speed, both gaits are brought to it on flat carpet at one common
+period where both can walk it (the spectra experiment's
+:func:`~zmpgait.experiments.psd.match_pair`; otherwise each at its own, and
+a gait that cannot reach the speed at all gets a row that says so), then each
+walks ``trials`` trials
 over stick fields drawn from per-trial seeds (and a small seeded start
-perturbation). Each trial is a full success, a partial one (at least half of
-the field) or a failure (:func:`zmpgait.terrain.crossing`); the success rate
-counts full successes, with its Wilson 95 % interval. The same for the
-sparse-to-dense field, and the success rate against stick diameter at one
-speed, a figure the paper could not make.
+perturbation), for each stick kind of ``TerrainConfig.sticks``: *fixed*
+sticks (part of the floor) and *loose* ones (free wooden bodies that roll and
+slide, :class:`zmpgait.terrain.StickField`).
+
+Every trial has a flat-ground control: the same gait, seed and start
+perturbation on flat carpet (a world with every stick parked, a model of the
+same sizes, in the same rollout batch). The controls depend on neither the
+stick kind nor the field's layout, so one set serves both kinds, the
+sparse-to-dense field and the diameter sweep at that speed.
+
+Each trial is a full success, a partial one (at least half of the field) or a
+failure (:func:`zmpgait.terrain.crossing`) under each lane rule of
+:data:`zmpgait.terrain.RULES`: the paper's *absolute* lane (|y| <= 0.25 m
+about the start line), the *relative* lane (within 0.25 m of the gait's own
+flat path at the same x: the sticks' effect without the gait's own drift) and
+the *heading* rule (heading change over the field within ``heading_bound_deg``
+of the flat path's); a fall fails every rule. Success rates count full
+successes, with their Wilson 95 % intervals. How often the flat controls
+themselves leave the absolute lane (the gait's drift alone) is reported beside.
+The same for the sparse-to-dense field, and the success rate against stick
+diameter at one speed, a figure the paper could not make; these two run on
+``sweep_sticks`` only (default fixed: they compare gaits, and the loose kind
+doubles their cost).
 
 Data first: ``terrain.json``; ``terrain.md`` (the tables beside the paper's)
 and ``terrain_diameter.png`` are drawn from it.
@@ -15,24 +36,39 @@ and ``terrain_diameter.png`` are drawn from it.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from zmpgait.evolve.run import atomic_write
-from zmpgait.experiments.psd import match_speed
-from zmpgait.gait.params import GaitParams
+from zmpgait.experiments.psd import match_pair, match_speed
+from zmpgait.gait.params import GaitParams, ParameterError
 from zmpgait.gait.planners import make_planner
-from zmpgait.metrics import MetricsConfig, measure
+from zmpgait.metrics import MetricsConfig, fall_time
+from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
-from zmpgait.terrain import StickField, crossing, wilson_interval
+from zmpgait.terrain import (
+    PARK_X,
+    RULES,
+    STICK_KINDS,
+    StickField,
+    TrunkPath,
+    crossing,
+    deviation,
+    stick_layout,
+    wilson_interval,
+)
 from zmpgait.world import World
 
 PAPER_TABLE1 = {  # PAPER.md section 4: (speed, full, partial, trials)
     "zmp": [(200, 16, 9, 30), (300, 16, 6, 30), (400, 20, 9, 30)],
     "kinematic": [(200, 8, 9, 30), (300, 12, 16, 30), (400, 9, 15, 30)],
 }
+MOVED_MM = 1.0  # [mm] a loose stick that shifted more than this was moved
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,26 +77,56 @@ class TerrainConfig:
 
     Attributes:
         speeds: speeds of Table 1 [mm/s], reached on flat carpet.
-        trials: trials per gait and speed (the paper: 30).
-        field: the stick field.
-        lane_half_width: leaving |y| > this ends a trial [m].
+        trials: trials per gait, speed and stick kind (the paper: 30).
+        field: the stick field (its ``loose`` is set per kind).
+        sticks: stick kinds of Table 1 (:data:`zmpgait.terrain.STICK_KINDS`).
+        lane_half_width: half width of the absolute and the relative lane [m].
+        heading_bound_deg: bound of the heading rule [deg].
         start_yaw_deg, start_joint_deg: seeded start perturbation.
         diameters: stick diameters of the diameter sweep [mm] (empty: none).
         diameter_speed: speed of the sweep [mm/s].
         diameter_trials: trials per gait and diameter.
         sparse_to_dense: also run the sparse-to-dense field at every speed.
+        sweep_sticks: the stick kind of the sparse-to-dense table and the
+            diameter sweep.
     """
 
     speeds: tuple[float, ...] = (200.0, 300.0, 400.0)
     trials: int = 30
     field: StickField = dataclasses.field(default_factory=StickField)
+    sticks: tuple[str, ...] = STICK_KINDS
     lane_half_width: float = 0.25
+    heading_bound_deg: float = 20.0
     start_yaw_deg: float = 1.0
     start_joint_deg: float = 0.5
     diameters: tuple[float, ...] = (2.0, 4.0, 6.0, 8.0, 10.0)
     diameter_speed: float = 300.0
     diameter_trials: int = 10
     sparse_to_dense: bool = True
+    sweep_sticks: str = "fixed"
+
+    def __post_init__(self) -> None:
+        allowed = ", ".join(STICK_KINDS)
+        if not self.sticks:
+            raise ValueError(f"terrain.sticks is empty; allowed: {allowed}")
+        for kind in self.sticks:
+            if kind not in STICK_KINDS:
+                raise ValueError(f"terrain.sticks: {kind!r} is not a stick kind; "
+                                 f"allowed: {allowed}")
+        if len(set(self.sticks)) != len(self.sticks):
+            raise ValueError(f"terrain.sticks = {self.sticks!r} names a kind twice")
+        if self.sweep_sticks not in STICK_KINDS:
+            raise ValueError(f"terrain.sweep_sticks = {self.sweep_sticks!r}; "
+                             f"allowed: {allowed}")
+        for name, lo, hi in (("lane_half_width", 0.01, 10.0),
+                             ("heading_bound_deg", 0.1, 180.0)):
+            v = getattr(self, name)
+            if not lo <= v <= hi:
+                raise ValueError(f"terrain.{name} = {v!r} is outside [{lo:g}, {hi:g}]")
+        for name, least in (("trials", 1), ("diameter_trials", 0)):
+            if getattr(self, name) < least:
+                raise ValueError(f"terrain.{name} = {getattr(self, name)!r} must be at "
+                                 f"least {least}")
 
 
 def _duration(field: StickField, speed: float) -> float:
@@ -68,37 +134,175 @@ def _duration(field: StickField, speed: float) -> float:
     return 1.4 * (field.end * 1e-3 + 0.3) / (speed * 1e-3)
 
 
-def _rate(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+def _of_kind(field: StickField, kind: str) -> StickField:
+    return dataclasses.replace(field, loose=kind == "loose")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Walked:
+    """What is kept of one finished trial: its path and when it fell [s] (or None)."""
+
+    path: TrunkPath
+    fall: float | None
+
+    @classmethod
+    def of(cls, trace: Trace, mcfg: MetricsConfig) -> _Walked:
+        falls = [t for t in (fall_time(trace, mcfg), trace.diverged_at) if t is not None]
+        return cls(TrunkPath.of(trace), min(falls) if falls else None)
+
+    def until_fall(self) -> TrunkPath:
+        """The path up to the fall (a control's path after it fell is no reference)."""
+        if self.fall is None:
+            return self.path
+        n = max(int(np.searchsorted(self.path.t, self.fall)), 1)
+        p = self.path
+        return TrunkPath(t=p.t[:n], trunk_pos=p.trunk_pos[:n], yaw=p.yaw[:n])
+
+
+Controls = dict[tuple[str, TrialConfig, int], "_Walked | TrialFailure"]
+"""Flat-ground controls by (gait, trial, seed): shared between calls."""
+
+
+def _rule_counts(outcomes: list[dict[str, Any]], rule: str) -> dict[str, Any]:
     n = len(outcomes)
-    full = sum(o["full"] for o in outcomes)
-    partial = sum(o["partial"] for o in outcomes)
+    full = sum(o["rules"][rule]["full"] for o in outcomes)
+    partial = sum(o["rules"][rule]["partial"] for o in outcomes)
     low, high = wilson_interval(full, n)
-    return {"trials": n, "full": full, "partial": partial, "rate": full / n if n else 0.0,
-            "wilson95": [low, high], "outcomes": outcomes}
+    return {"full": full, "partial": partial, "rate": full / n if n else 0.0,
+            "wilson95": [low, high]}
+
+
+def _rate(outcomes: list[dict[str, Any]], controls: list[dict[str, Any]]) -> dict[str, Any]:
+    """A row: counts under every rule (the absolute rule's also at the top), the
+    flat controls' lane exits, the outcomes."""
+    rules = {rule: _rule_counts(outcomes, rule) for rule in RULES}
+    n = len(controls)
+    full = sum(c["full"] for c in controls)
+    low, high = wilson_interval(full, n)
+    ctrl = {"trials": n, "full": full, "rate": full / n if n else 0.0, "wilson95": [low, high],
+            "left_lane": sum(c["stopped_by"] == "left the lane" for c in controls),
+            "fell": sum(c["stopped_by"] == "fell" for c in controls),
+            "outcomes": controls}
+    row = {"trials": len(outcomes), **rules["absolute"], "rules": rules, "controls": ctrl,
+           "outcomes": outcomes}
+    moved = [o["sticks_moved"] for o in outcomes if "sticks_moved" in o]
+    if moved:
+        row["sticks_moved_mean"] = float(np.mean(moved))
+    return row
+
+
+def _stick_shifts(field: StickField, seed: int, qpos: Any, robot_nq: int) -> tuple[int, float]:
+    """Loose sticks that moved more than :data:`MOVED_MM` by a trial's end, and
+    the largest shift [mm] (horizontal, of the centre)."""
+    layout = stick_layout(field, seed)
+    used = layout[:, 0] != PARK_X
+    end = np.asarray(qpos)[robot_nq:].reshape(-1, 7)[:, :2]
+    shift = np.linalg.norm(end[used] - layout[used, :2], axis=1) * 1e3
+    return int(np.sum(shift > MOVED_MM)), float(shift.max()) if shift.size else 0.0
+
+
+def _outcome(seed: int, walked: _Walked | TrialFailure, control: _Walked | TrialFailure,
+             field: StickField, cfg: TerrainConfig, window: float) -> dict[str, Any]:
+    out: dict[str, Any] = {"seed": seed}
+    if isinstance(walked, TrialFailure) or isinstance(control, TrialFailure):
+        if isinstance(walked, TrialFailure):
+            reason = walked.reason
+        else:
+            assert isinstance(control, TrialFailure)
+            reason = f"no flat control: {control.reason}"
+        fail = {"full": False, "partial": False, "progress": 0.0, "stopped_by": reason}
+        out.update(fail)
+        out["rules"] = {rule: dict(fail) for rule in RULES}
+        out["lateral_from_control_m"] = out["heading_from_control_deg"] = None
+        return out
+    ref = control.until_fall()
+    rules = {}
+    for rule in RULES:
+        c = crossing(walked.path, field, cfg.lane_half_width, walked.fall, rule=rule,
+                     reference=ref, heading_bound_deg=cfg.heading_bound_deg, window=window)
+        rules[rule] = {"full": c.full, "partial": c.partial, "progress": c.progress,
+                       "stopped_by": c.stopped_by}
+    lateral, heading = deviation(walked.path, ref, field, walked.fall, window)
+    out.update(rules["absolute"])
+    out.update(rules=rules, lateral_from_control_m=lateral, heading_from_control_deg=heading)
+    return out
+
+
+def _control_outcome(seed: int, control: _Walked | TrialFailure,
+                     field: StickField, cfg: TerrainConfig) -> dict[str, Any]:
+    """A flat control judged by the absolute lane over where the field would be."""
+    if isinstance(control, TrialFailure):
+        return {"seed": seed, "full": False, "progress": 0.0, "stopped_by": control.reason,
+                "max_abs_y_m": None}
+    c = crossing(control.path, field, cfg.lane_half_width, control.fall)
+    return {"seed": seed, "full": c.full, "progress": c.progress, "stopped_by": c.stopped_by,
+            "max_abs_y_m": float(np.max(np.abs(control.path.trunk_pos[:, 1])))}
 
 
 def cross_field(sim: Simulator, gait: GaitParams, field: StickField, speed: float,
-                trials: int, cfg: TerrainConfig, seed0: int = 1) -> dict[str, Any]:
-    """``trials`` crossings of fields drawn from seeds ``seed0 ...``; counts and rate."""
-    base = World(sticks=field)
-    worlds = [dataclasses.replace(base, terrain_seed=seed0 + k) for k in range(trials)]
+                trials: int, cfg: TerrainConfig, seed0: int = 1, *,
+                controls: Controls | None = None) -> dict[str, Any]:
+    """``trials`` crossings of fields drawn from seeds ``seed0 ...``, each with
+    its flat-ground control; counts and rates under every rule.
+
+    Args:
+        sim: a simulator whose model has ``field``'s sizes (stick count and kind).
+        gait: the gait, at its matched command.
+        field: the stick field (fixed or loose).
+        speed: the target speed [mm/s] (sets the trial's duration).
+        trials: number of trials.
+        cfg: rules and start perturbation.
+        seed0: first seed (layout, start perturbation, camera noise).
+        controls: flat-ground controls from earlier calls, by (gait, trial,
+            seed); those missing run in this call's batch and are added.
+    """
+    controls = {} if controls is None else controls
     trial = TrialConfig(duration=_duration(field, speed), start_yaw_deg=cfg.start_yaw_deg,
                         start_joint_deg=cfg.start_joint_deg)
     seeds = [seed0 + k for k in range(trials)]
+    gait_key = json.dumps(gait.to_dict(), sort_keys=True)
+    todo = [s for s in seeds if (gait_key, trial, s) not in controls]
+    base = World(sticks=field)
+    flat = dataclasses.replace(base, sticks_parked=True)
+    worlds = ([dataclasses.replace(base, terrain_seed=s) for s in seeds]
+              + [flat] * len(todo))
     mcfg = MetricsConfig(cop_support=False)
     planners = [make_planner(gait, sim.robot) for _ in worlds]
-    traces = sim.run(planners, trial, seeds, worlds=worlds)
-    outcomes = []
-    for seed, tr in zip(seeds, traces, strict=True):
-        if isinstance(tr, TrialFailure):
-            outcomes.append({"seed": seed, "full": False, "partial": False, "progress": 0.0,
-                             "stopped_by": tr.reason})
-            continue
-        m = measure(tr, gait.timing.period, mcfg, sim.robot)
-        c = crossing(tr, field, cfg.lane_half_width, fall_time=m.fall_time)
-        outcomes.append({"seed": seed, "full": c.full, "partial": c.partial,
-                         "progress": c.progress, "stopped_by": c.stopped_by})
-    return _rate(outcomes)
+    ends: list[Any] = [None] * len(worlds)
+    walked = sim.run(planners, trial, seeds + todo, post=lambda _i, tr: _Walked.of(tr, mcfg),
+                     worlds=worlds, last_qpos=ends if field.loose else None)
+    for k, s in enumerate(todo):
+        controls[(gait_key, trial, s)] = walked[trials + k]
+    window = gait.timing.period
+    outcomes, judged = [], []
+    for k, s in enumerate(seeds):
+        control = controls[(gait_key, trial, s)]
+        o = _outcome(s, walked[k], control, field, cfg, window)
+        if field.loose and ends[k] is not None:
+            o["sticks_moved"], o["stick_max_shift_mm"] = _stick_shifts(field, s, ends[k],
+                                                                       sim.robot_nq)
+        outcomes.append(o)
+        judged.append(_control_outcome(s, control, field, cfg))
+    return _rate(outcomes, judged)
+
+
+def _match(flat: Simulator, gaits: dict[str, GaitParams], speed: float) -> dict[str, Any]:
+    """Every gait at ``speed`` on flat carpet, at one period where possible
+    (:func:`~zmpgait.experiments.psd.match_pair`); a gait that cannot reach
+    the speed at all is left out, ``why`` says why."""
+    try:
+        return {**match_pair(flat, gaits, speed), "why": {}}
+    except ParameterError:
+        pass
+    found, why = {}, {}
+    for name, g in gaits.items():
+        try:
+            found[name] = match_speed(flat, g, speed)
+        except ParameterError as exc:
+            why[name] = str(exc)
+    note = "at its own period; " + "; ".join(f"{n} cannot reach {speed:.0f} mm/s"
+                                             for n in why)
+    return {"cadence": "own", "period_s": None, "note": note, "gaits": found, "why": why}
 
 
 def run_terrain(gaits: dict[str, GaitParams], cfg: TerrainConfig,
@@ -109,32 +313,46 @@ def run_terrain(gaits: dict[str, GaitParams], cfg: TerrainConfig,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     field = cfg.field
-    sparse = dataclasses.replace(field, mode="sparse-to-dense")
-    sticks_probe = World(sticks=field)
+    sweeps = cfg.sparse_to_dense or bool(cfg.diameters)
+    kinds = [k for k in STICK_KINDS if k in cfg.sticks or (sweeps and k == cfg.sweep_sticks)]
     result: dict[str, Any] = {"config": dataclasses.asdict(cfg), "paper_table1": PAPER_TABLE1,
                               "gaits": {}}
-    with Simulator(nthread=None) as flat, Simulator(world=sticks_probe) as rough:
+    with contextlib.ExitStack() as stack:
+        flat = stack.enter_context(Simulator(nthread=None))
+        rough = {k: stack.enter_context(Simulator(world=World(sticks=_of_kind(field, k))))
+                 for k in kinds}
+        all_speeds = sorted({*cfg.speeds, *([cfg.diameter_speed] if cfg.diameters else [])})
+        matched = {speed: _match(flat, gaits, speed) for speed in all_speeds}
         for name, gait in gaits.items():
             rows, sparse_rows, diam_rows = [], [], []
-            matched_at: dict[float, GaitParams] = {}
-            for speed in sorted({*cfg.speeds, *([cfg.diameter_speed] if cfg.diameters
-                                                 else [])}):
-                g, measured, history = match_speed(flat, gait, speed)
-                matched_at[speed] = g
-                if speed in cfg.speeds:
-                    row = {"speed_mm_s": speed, "measured_on_flat_mm_s": measured,
-                           "search": history,
-                           **cross_field(rough, g, field, speed, cfg.trials, cfg)}
-                    rows.append(row)
-                    if cfg.sparse_to_dense:
-                        sparse_rows.append({"speed_mm_s": speed,
-                                            **cross_field(rough, g, sparse, speed,
-                                                          cfg.trials, cfg)})
-            for d in cfg.diameters:
-                f_d = dataclasses.replace(field, diameter=d)
-                diam_rows.append({"diameter_mm": d, **cross_field(
-                    rough, matched_at[cfg.diameter_speed], f_d, cfg.diameter_speed,
-                    cfg.diameter_trials, cfg)})
+            controls: Controls = {}
+            for speed in cfg.speeds:
+                pair = matched[speed]
+                how = {"cadence": pair["cadence"], "period_s": pair["period_s"],
+                       "note": pair["note"]}
+                if name not in pair["gaits"]:
+                    rows.append({"speed_mm_s": speed, "unreachable": pair["why"][name], **how})
+                    continue
+                g, measured, history = pair["gaits"][name]
+                for kind in cfg.sticks:
+                    rows.append({"speed_mm_s": speed, "sticks": kind,
+                                 "measured_on_flat_mm_s": measured, "search": history,
+                                 "period_s_walked": g.timing.period, **how,
+                                 **cross_field(rough[kind], g, _of_kind(field, kind), speed,
+                                               cfg.trials, cfg, controls=controls)})
+                if cfg.sparse_to_dense:
+                    sparse = dataclasses.replace(_of_kind(field, cfg.sweep_sticks),
+                                                 mode="sparse-to-dense")
+                    sparse_rows.append({"speed_mm_s": speed, "sticks": cfg.sweep_sticks,
+                                        **cross_field(rough[cfg.sweep_sticks], g, sparse,
+                                                      speed, cfg.trials, cfg,
+                                                      controls=controls)})
+            sweep_at = matched.get(cfg.diameter_speed, {"gaits": {}})["gaits"].get(name)
+            for d in cfg.diameters if sweep_at is not None else ():
+                f_d = dataclasses.replace(_of_kind(field, cfg.sweep_sticks), diameter=d)
+                diam_rows.append({"diameter_mm": d, "sticks": cfg.sweep_sticks, **cross_field(
+                    rough[cfg.sweep_sticks], sweep_at[0], f_d,
+                    cfg.diameter_speed, cfg.diameter_trials, cfg, controls=controls)})
             result["gaits"][name] = {"gait": gait.to_dict(), "table1": rows,
                                      "sparse_to_dense": sparse_rows, "diameters": diam_rows}
     atomic_write(out / "terrain.json", json.dumps(result, indent=1) + "\n")
@@ -144,29 +362,68 @@ def run_terrain(gaits: dict[str, GaitParams], cfg: TerrainConfig,
     return result
 
 
+def _cell(r: dict[str, Any]) -> str:
+    lo, hi = r["wilson95"]
+    return f"{r['full']}/{r['partial']}, {100 * r['rate']:.1f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _rule_cells(r: dict[str, Any]) -> str:
+    """A row's rule columns: each rule's full/partial and rate, the flat controls'
+    lane exits, the loose sticks moved."""
+    c = r["controls"]
+    ctrl = f"{c['left_lane']}/{c['trials']}" + (f" ({c['fell']} fell)" if c["fell"] else "")
+    moved = f"{r['sticks_moved_mean']:.1f}" if "sticks_moved_mean" in r else "–"
+    return " | ".join([*(_cell(r["rules"][rule]) for rule in RULES), ctrl, moved])
+
+
 def format_tables(result: dict[str, Any]) -> str:
     """Markdown: Table 1 beside the paper's, and the sparse-to-dense table."""
+    cfg = result["config"]
+    half, bound = cfg["lane_half_width"], cfg["heading_bound_deg"]
+    rule_head = ("absolute lane | relative lane | heading | flat controls out of lane "
+                 "| sticks moved")
     lines = ["## Uneven ground (Table 1)", "",
-             "| gait | speed | trials | full/partial | success rate [Wilson 95 %] "
-             "| paper: full/partial | paper rate |", "|---|---|---|---|---|---|---|"]
+             "Each rule's cell: full/partial crossings, full-success rate [Wilson 95 %]. "
+             f"Absolute lane: |y| <= {half:g} m (the paper's). Relative lane: within "
+             f"{half:g} m of the same gait's path on flat carpet (same seed and start) at "
+             f"the same x. Heading: heading change over the field within {bound:g}° of the "
+             "flat path's. A fall fails every rule. Flat controls out of lane: the flat "
+             "controls that leave the absolute lane before the field's end with no stick "
+             "(the gait's own drift). Sticks moved: mean number of loose sticks per trial "
+             f"shifted more than {MOVED_MM:g} mm.", "",
+             f"| gait | speed | sticks | trials | {rule_head} | paper: full/partial "
+             "| paper rate |", "|---" * 11 + "|"]
     for name, g in result["gaits"].items():
         paper = {row[0]: row for row in PAPER_TABLE1.get(name, [])}
         for r in g["table1"]:
             p = paper.get(int(r["speed_mm_s"]))
             ptxt = f"{p[1]}/{p[2]} | {100 * p[1] / p[3]:.1f} %" if p else "– | –"
-            lo, hi = r["wilson95"]
+            if "unreachable" in r:
+                lines.append(f"| {name} | {r['speed_mm_s']:.0f} mm/s | – | 0 | cannot reach "
+                             f"this speed on flat carpet: {r['unreachable']} | | | | | "
+                             f"{ptxt} |")
+                continue
+            period = (f", period {r['period_s_walked']:.3f} s" if "period_s_walked" in r
+                      else "")
             lines.append(f"| {name} | {r['speed_mm_s']:.0f} mm/s (flat: "
-                         f"{r['measured_on_flat_mm_s']:.0f}) | {r['trials']} | "
-                         f"{r['full']}/{r['partial']} | {100 * r['rate']:.1f} % "
-                         f"[{100 * lo:.0f}, {100 * hi:.0f}] | {ptxt} |")
+                         f"{r['measured_on_flat_mm_s']:.0f}{period}) | {r['sticks']} | "
+                         f"{r['trials']} | "
+                         f"{_rule_cells(r)} | {ptxt} |")
+    cadence = {}
+    for g in result["gaits"].values():
+        for r in g["table1"]:
+            if "cadence" in r:
+                cadence[r["speed_mm_s"]] = (f"one period, {r['period_s']:.3f} s"
+                                            if r["cadence"] == "matched" else r["note"])
+    if cadence:
+        lines += ["", "Both gaits are brought to each speed on flat carpet at the same "
+                      "period where both can walk it: " + "; ".join(
+                          f"{sp:.0f} mm/s: {c}" for sp, c in cadence.items()) + "."]
     if any(g["sparse_to_dense"] for g in result["gaits"].values()):
         lines += ["", "## Sparse to dense", "",
-                  "| gait | speed | trials | full/partial | success rate [Wilson 95 %] |",
-                  "|---|---|---|---|---|"]
+                  f"| gait | speed | sticks | trials | {rule_head} |", "|---" * 9 + "|"]
         for name, g in result["gaits"].items():
             for r in g["sparse_to_dense"]:
-                lo, hi = r["wilson95"]
-                lines.append(f"| {name} | {r['speed_mm_s']:.0f} mm/s | {r['trials']} | "
-                             f"{r['full']}/{r['partial']} | {100 * r['rate']:.1f} % "
-                             f"[{100 * lo:.0f}, {100 * hi:.0f}] |")
+                lines.append(f"| {name} | {r['speed_mm_s']:.0f} mm/s | {r['sticks']} | "
+                             f"{r['trials']} | {_rule_cells(r)} |")
     return "\n".join(lines) + "\n"

@@ -17,6 +17,10 @@ paper's literal sum in this project's units: mm/s, deg, m/s³, %), and
 (``trot``) on the evolution's first trial, so that each counts as much as the
 seed's speed does.
 
+The weighting equal to the evolutions' default (``sigma-1``: all weights 1)
+is the learning experiment itself: given its folder (``learning``), those
+runs are re-summarised there instead of evolved again.
+
 Data: ``weights.json`` (per weighting: the weights, every run's best
 fitness, the verdict), ``weights.md`` and ``weights.png``.
 """
@@ -91,6 +95,9 @@ def verdict(zmp: Sequence[float], kinematic: Sequence[float], seed: int = 0
 
     z, k = np.asarray(zmp, float), np.asarray(kinematic, float)
     diff = float(np.median(z) - np.median(k))
+    if z.size < 2 or k.size < 2:  # one seed: no interval, no test
+        return {"median_difference": diff, "interval": [float("nan"), float("nan")],
+                "p_value": float("nan"), "winner": "undecided"}
     res = stats.bootstrap((z, k), lambda a, b, axis=-1: np.median(a, axis=axis)
                           - np.median(b, axis=axis), n_resamples=9999,
                           confidence_level=0.95, method="percentile",
@@ -126,8 +133,15 @@ def normalised_weights(evolve: EvolveConfig) -> FitnessWeights:
                           accel_change=inv("accel_change"), frame_loss=inv("frame_loss"))
 
 
-def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False) -> dict[str, Any]:
-    """Evolve both genomes under every weighting, then the verdicts and the figure."""
+def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False,
+                learning: str | Path | None = None) -> dict[str, Any]:
+    """Evolve both genomes under every weighting, then the verdicts and the figure.
+
+    Args:
+        learning: a learning experiment's folder with the same seeds, population
+            and generations; the weighting equal to its weights takes its runs
+            (resumed or re-summarised there, never started over).
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -135,13 +149,19 @@ def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False) ->
         w = WEIGHTINGS[name] or normalised_weights(cfg.evolve)
         evolve = dataclasses.replace(cfg.evolve, metrics=dataclasses.replace(
             cfg.evolve.metrics, weights=w))
+        folder, again = out / name, force
+        if learning is not None and w == cfg.evolve.metrics.weights:
+            folder, again = Path(learning), False
         learn = run_learning(LearningConfig(seeds=cfg.seeds, population=cfg.population,
                                             generations=cfg.generations, evolve=evolve),
-                             out / name, force=force)
+                             folder, force=again)
         best = {g: [r["best_fitness"] for r in d["runs"]] for g, d in learn["genomes"].items()}
         speed = {g: [r["best_speed_mm_s"] for r in d["runs"]]
                  for g, d in learn["genomes"].items()}
         rows.append({"weighting": name, "weights": dataclasses.asdict(w),
+                     "folder": str(folder),
+                     "screened_share": {g: [r["screened_share"] for r in d["runs"]]
+                                        for g, d in learn["genomes"].items()},
                      "best_fitness": best, "best_speed_mm_s": speed,
                      "verdict": verdict(best["zmp"], best["kinematic"])})
     data = {"config": {"weightings": list(cfg.weightings), "seeds": list(cfg.seeds),

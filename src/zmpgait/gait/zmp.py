@@ -21,7 +21,13 @@ closer to its own mid-stance than to the other pair's. In the *cycle frame*
 5. the body is taken as still and the feet as moving: every paw target is the
    kinematic one minus the CoG's deviation from its nominal path (its *sway*),
    so stance paws follow the planned CoG and swing paws keep their locus in
-   the world, continuous where stance hands over to swing.
+   the world, continuous where stance hands over to swing;
+6. while the gait ramps in from the standing posture (amplitude ``a`` from 0
+   to 1), the sway is weighted by the smoothstep ``3a² - 2a³``
+   (:func:`sway_envelope`), whose slope is 0 at both ends: the planned CoG
+   leaves rest with zero lateral velocity and joins the periodic plan without
+   a jump in velocity. (Weighting by ``a`` itself, ``sway_ramp = "linear"``,
+   starts the sway with a jump of ``sway(0) / ramp`` in lateral velocity.)
 """
 
 from __future__ import annotations
@@ -44,6 +50,22 @@ PAIRS: tuple[tuple[str, str], ...] = (("lf", "rh"), ("rf", "lh"))
 """Diagonal stance pairs (front leg, rear leg): A = LF+RH, B = RF+LH."""
 
 PLAN_FRAME = 0.008  # [s] target planning interval (the motion frame)
+SWAY_RAMPS = ("smooth", "linear")
+"""How the planned sway grows while the gait ramps in (:func:`sway_envelope`)."""
+
+
+def sway_envelope(amplitude: ArrayLike, kind: str = "smooth") -> NDArray[np.float64]:
+    """Weight of the planned sway at gait amplitude ``amplitude`` in [0, 1].
+
+    ``smooth``: the smoothstep 3a² - 2a³ (0 and 1 with zero slope at the ends);
+    ``linear``: a itself.
+    """
+    a = np.clip(np.asarray(amplitude, float), 0.0, 1.0)
+    if kind == "smooth":
+        return a * a * (3.0 - 2.0 * a)
+    if kind == "linear":
+        return a
+    raise ValueError(f"sway_ramp = {kind!r}; allowed: {', '.join(SWAY_RAMPS)}")
 
 
 @dataclass(frozen=True)
@@ -133,6 +155,8 @@ class ZmpTrot(KinematicTrot):
     """ZMP-planned trot (see module doc)."""
 
     name = "zmp"
+    sway_ramp = "smooth"
+    """How the sway ramps in with the gait (:data:`SWAY_RAMPS`)."""
 
     def __init__(self, gait: GaitParams, robot: RobotDescription) -> None:
         super().__init__(gait, robot)
@@ -217,6 +241,6 @@ class ZmpTrot(KinematicTrot):
         t = np.asarray(t, float)
         amp = np.broadcast_to(np.asarray(amplitude, float), t.shape)
         feet = super().feet_horizontal(t, amp)
-        sway = self.plan.sway(t) * amp[:, None]
+        sway = self.plan.sway(t) * sway_envelope(amp, self.sway_ramp)[:, None]
         feet[..., :2] -= sway[:, None, :]
         return feet

@@ -90,6 +90,36 @@ def amplitude_envelope(t: NDArray, cfg: TrialConfig) -> NDArray:
     return np.clip((t - cfg.settle) / cfg.ramp, 0.0, 1.0)
 
 
+def frame_times(cfg: TrialConfig, frame: float) -> NDArray:
+    """Start times of the motion frames (``frame`` [s] apart) of a trial [s]."""
+    return np.arange(round(cfg.total / frame)) * frame
+
+
+def trial_controls(planner: Planner, cfg: TrialConfig, frame: float) -> NDArray:
+    """A trial's joint targets per motion frame, ``(n_frames, 12)`` [rad].
+
+    Raises:
+        InfeasibleGait: if a paw target is unreachable.
+    """
+    t = frame_times(cfg, frame)
+    amp = amplitude_envelope(t, cfg)
+    # Gait clock starts with the ramp so that every trial starts in phase 0.
+    return planner.joint_targets(np.maximum(t - cfg.settle, 0.0), amp)
+
+
+def _robot_nq(model: mujoco.MjModel) -> int:
+    """Generalised coordinates of the robot (root and joints: 19 for the ERS-7),
+    which come first in ``qpos``; any after them belong to free bodies of the
+    world (loose sticks)."""
+    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    own = model.body_rootid[model.jnt_bodyid] == model.body_rootid[trunk]
+    width = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4}
+    nq = sum(width.get(int(t), 1) for t in model.jnt_type[own])
+    if np.any(model.jnt_qposadr[own] >= nq):
+        raise ValueError("the robot's joints must come first in qpos")
+    return nq
+
+
 def _pitch_quat(pitch: float) -> NDArray:
     return np.array([math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0])
 
@@ -112,6 +142,7 @@ class Simulator:
         self.world = world or carpet()
         self.model = build_model(self.robot, self.world)
         self.layout = SensorLayout.of(self.model)
+        self.robot_nq = _robot_nq(self.model)
         self.n_sub = round(self.robot.motion_frame / self.model.opt.timestep)
         self.nthread = (os.cpu_count() or 1) if nthread is None else max(int(nthread), 0)
         self.chunk = chunk or 2 * max(self.nthread, 1)
@@ -124,6 +155,29 @@ class Simulator:
         # the other runs in C on a helper thread (the rollout releases the GIL).
         self._buffers: list[tuple[NDArray, NDArray, NDArray] | None] = [None, None]
         self._runner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rollout")
+        # Sleeping bodies (loose sticks, which start asleep) keep their sleep
+        # state in mjData, not in the rollout's state: a shared mjData would
+        # carry it from one trial into the next, so such trials each get a
+        # fresh one, and run one per thread.
+        self._sleeps = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+        self._each = (ThreadPoolExecutor(max_workers=n_data, thread_name_prefix="trial")
+                      if self._sleeps else None)
+
+    def _rollout(self, models: mujoco.MjModel | list[mujoco.MjModel], x0: NDArray,
+                 ctrl: NDArray, state: NDArray, sensordata: NDArray) -> None:
+        """Roll a chunk out into ``state`` and ``sensordata`` (runs on the helper thread)."""
+        if self._each is None:
+            self._pool.rollout(models, self._datas, x0, ctrl, state=state,
+                               sensordata=sensordata)
+            return
+        each = models if isinstance(models, list) else [models] * len(x0)
+
+        def one(k: int) -> None:
+            with rollout.Rollout(nthread=0) as single:
+                single.rollout(each[k], mujoco.MjData(each[k]), x0[k:k + 1], ctrl[k:k + 1],
+                               state=state[k:k + 1], sensordata=sensordata[k:k + 1])
+
+        list(self._each.map(one, range(len(x0))))
 
     def _buffers_for(self, slot: int, nbatch: int,
                      nstep: int) -> tuple[NDArray, NDArray, NDArray]:
@@ -143,6 +197,8 @@ class Simulator:
 
     def close(self) -> None:
         self._runner.shutdown(wait=True)
+        if self._each is not None:
+            self._each.shutdown(wait=True)
         self._pool.close()
 
     def __enter__(self) -> Simulator:
@@ -154,8 +210,7 @@ class Simulator:
     # -- set-up -------------------------------------------------------------
     def frame_times(self, cfg: TrialConfig) -> NDArray:
         """Start times of the motion frames of a trial [s]."""
-        n = round(cfg.total / self.robot.motion_frame)
-        return np.arange(n) * self.robot.motion_frame
+        return frame_times(cfg, self.robot.motion_frame)
 
     def controls(self, planner: Planner, cfg: TrialConfig) -> NDArray:
         """Joint targets per motion frame, ``(n_frames, 12)`` [rad].
@@ -163,18 +218,18 @@ class Simulator:
         Raises:
             InfeasibleGait: if a paw target is unreachable.
         """
-        t = self.frame_times(cfg)
-        amp = amplitude_envelope(t, cfg)
-        # Gait clock starts with the ramp so that every trial starts in phase 0.
-        return planner.joint_targets(np.maximum(t - cfg.settle, 0.0), amp)
+        return trial_controls(planner, cfg, self.robot.motion_frame)
 
     def initial_state(self, planner: Planner, q_stand: NDArray,
-                      cfg: TrialConfig | None = None, seed: int = 0) -> NDArray:
+                      cfg: TrialConfig | None = None, seed: int = 0,
+                      model: mujoco.MjModel | None = None) -> NDArray:
         """Full-physics state: standing pose, paws 1 mm above the ground.
 
         With ``cfg.start_yaw_deg`` or ``cfg.start_joint_deg``, the heading and
         the joint angles are perturbed with random numbers drawn from ``seed``
-        (streams separate from the camera noise).
+        (streams separate from the camera noise). The coordinates after the
+        robot's (loose sticks' free joints) are those of ``model``'s ``qpos0``
+        (the trial's own layout; default: this simulator's model).
         """
         d = self._setup_data
         mujoco.mj_resetData(self.model, d)
@@ -188,7 +243,9 @@ class Simulator:
         mujoco.mju_mulQuat(quat, np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]),
                            _pitch_quat(planner.pose.pitch))
         d.qpos[3:7] = quat
-        d.qpos[7:] = q_stand + dq
+        d.qpos[7:self.robot_nq] = q_stand + dq
+        if model is not None and model is not self.model:
+            d.qpos[self.robot_nq:] = model.qpos0[self.robot_nq:]
         d.ctrl[:] = q_stand
         state = np.empty(self.nstate)
         mujoco.mj_getState(self.model, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -198,7 +255,8 @@ class Simulator:
     def run(self, planners: Sequence[Planner | Callable[[], Planner]], cfg: TrialConfig,
             seeds: Sequence[int] | None = None,
             post: Callable[[int, Trace], Any] | None = None,
-            worlds: Sequence[World] | None = None) -> list[Any]:
+            worlds: Sequence[World] | None = None,
+            last_qpos: list[Any] | None = None) -> list[Any]:
         """Run one trial per planner; results in the same order.
 
         Args:
@@ -213,7 +271,11 @@ class Simulator:
                 the list holds.
             worlds: one world per planner (e.g. stick layouts drawn from
                 per-trial seeds); each must compile to a model of the same
-                sizes as this simulator's (same stick count).
+                sizes as this simulator's (same stick count and kind).
+            last_qpos: a list as long as ``planners``, filled with each
+                trial's generalised positions at its end, ``(nq,)``: the
+                robot's and every other body's (loose sticks); the trace's
+                ``qpos`` holds the robot's only.
 
         Trials go in chunks of ``self.chunk``; while one chunk rolls out, the
         next one's controls are computed and the previous one's traces taken.
@@ -221,7 +283,7 @@ class Simulator:
         results: list[Any] = [None] * len(planners)
         running: tuple[Future, list, NDArray, NDArray] | None = None
         for n, start in enumerate(range(0, len(planners), self.chunk)):
-            batch = []
+            batch, batch_models = [], []
             for i in range(start, min(start + self.chunk, len(planners))):
                 try:
                     planner = planners[i]
@@ -232,7 +294,10 @@ class Simulator:
                     results[i] = TrialFailure(f"infeasible: {exc}")
                     continue
                 seed = cfg.seed if seeds is None else int(seeds[i])
-                batch.append((i, ctrl, self.initial_state(planner, ctrl[0], cfg, seed), seed))
+                model = self.model if worlds is None else self._model_of(worlds[i])
+                batch.append((i, ctrl, self.initial_state(planner, ctrl[0], cfg, seed, model),
+                              seed))
+                batch_models.append(model)
             if not batch:
                 continue
             nstep = batch[0][1].shape[0] * self.n_sub
@@ -240,24 +305,25 @@ class Simulator:
             for k, (_, c, _, _) in enumerate(batch):
                 ctrl[k].reshape(c.shape[0], self.n_sub, -1)[:] = c[:, None, :]
             x0 = np.stack([x for _, _, x, _ in batch])
-            models = (self.model if worlds is None
-                      else [self._model_of(worlds[i]) for i, _, _, _ in batch])
+            models = self.model if worlds is None else batch_models
             if running is not None:
                 running[0].result()
-            future = self._runner.submit(self._pool.rollout, models, self._datas, x0, ctrl,
-                                         state=state, sensordata=sensordata)
+            future = self._runner.submit(self._rollout, models, x0, ctrl, state, sensordata)
             if running is not None:
-                self._collect(running, cfg, results, post)
+                self._collect(running, cfg, results, post, last_qpos)
             running = (future, batch, state, sensordata)
         if running is not None:
             running[0].result()
-            self._collect(running, cfg, results, post)
+            self._collect(running, cfg, results, post, last_qpos)
         return results
 
     def _collect(self, done: tuple[Future, list, NDArray, NDArray], cfg: TrialConfig,
-                 results: list, post: Callable[[int, Trace], Any] | None) -> None:
+                 results: list, post: Callable[[int, Trace], Any] | None,
+                 last_qpos: list[Any] | None = None) -> None:
         _, batch, state, sensordata = done
         for k, (i, frame_ctrl, _, seed) in enumerate(batch):
+            if last_qpos is not None:
+                last_qpos[i] = state[k, -1, 1:1 + self.model.nq].copy()
             trace = self._trace(state[k], sensordata[k], frame_ctrl, cfg, seed)
             results[i] = trace if post is None else post(i, trace)
 
@@ -266,8 +332,8 @@ class Simulator:
         if world == self.world:
             return self.model
         model = build_model(self.robot, world)
-        if (model.ngeom, model.nq, model.nsensordata) != (
-                self.model.ngeom, self.model.nq, self.model.nsensordata):
+        sizes = ("ngeom", "nbody", "nq", "nv", "npair", "nsensordata")
+        if [getattr(model, k) for k in sizes] != [getattr(self.model, k) for k in sizes]:
             raise ValueError(f"world {world.name!r} does not match the simulator's model sizes "
                              "(a stick field needs the same max_sticks in every world)")
         return model
@@ -287,7 +353,7 @@ class Simulator:
         s = sens[n_sub - 1::n_sub].copy()
         contacts = np.stack([take(s, f"{leg}_contact") for leg in LEGS], axis=1)
         shank = np.stack([take(s, f"{leg}_shank_contact") for leg in LEGS], axis=1)
-        nq = self.model.nq
+        nq = self.robot_nq
 
         # Overhead camera: the physics step nearest each camera instant.
         cam_t = np.arange(0.0, cfg.total, 1.0 / cfg.camera_rate)

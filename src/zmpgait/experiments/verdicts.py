@@ -1,0 +1,289 @@
+"""The paper's four claims against the experiments' data: agrees, disagrees, depends.
+
+Each claim gets the paper's number, ours with its 95 % interval, and a
+verdict from a rule fixed here, before any data is read:
+
+- **Fig. 4** (learning): *the ZMP genome evolves to a better gait than the
+  kinematic one under the same GA and budget* (the paper's reason for the
+  method). Per fitness weighting (the weight study; the learning experiment
+  alone is the default weighting) the winner is
+  :func:`zmpgait.experiments.weights.verdict`'s (bootstrap interval of the
+  difference of medians and a Mann-Whitney test). ``agrees``: the ZMP genome
+  wins under the default weighting and loses under none; ``disagrees``: the
+  kinematic genome wins under the default and the ZMP genome under none;
+  ``depends on the fitness weighting``: the winners differ between
+  weightings; ``undecided``: no weighting separates the genomes.
+- **Fig. 5** (spectra at 310 mm/s): *the ZMP gait vibrates clearly less*.
+  The ratio ZMP / kinematic of the mean 1-15 Hz band power of the
+  accelerometer's magnitude with a bootstrap 95 % interval over the trials;
+  ``agrees`` if the interval lies below 1, ``disagrees`` above 1, else
+  ``undecided``; ``depends on the cadence`` when the comparison at each
+  gait's own period reaches the other verdict.
+- **Table 1** (sticks): *the ZMP gait crosses the stick field more often, at
+  every speed*. Per speed, stick kind and lane rule the difference of full
+  success rates with Newcombe's interval (from the two Wilson intervals);
+  a cell is a ZMP win (interval above 0), a loss (below 0) or a tie.
+  ``agrees``: a win at some speed and no loss anywhere; ``disagrees``: a loss
+  and no win; ``depends on ...``: wins and losses under different rules or
+  stick kinds; ``undecided``: ties only.
+- **Top speed** (455 mm/s): the evolved gait's check at the fitted servo
+  constants (mean with a normal 95 % interval over the check trials) and the
+  top stable speed on each edge of the constants' band. ``agrees`` if
+  455 mm/s lies in the fit's interval; ``depends on the servo constants`` if
+  it lies only inside the band's range; ``disagrees`` if the whole range
+  lies above or below it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PAPER_TOP_SPEED = 455.0
+"""The paper's top stable speed [mm/s]."""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and what the simulation says.
+
+    Attributes:
+        claim: the claim, in words.
+        paper: the paper's number, in words.
+        ours: our number with its 95 % interval, in words.
+        verdict: ``agrees``, ``disagrees``, ``depends on ...`` or ``undecided``.
+        why: the evidence behind the verdict.
+    """
+
+    claim: str
+    paper: str
+    ours: str
+    verdict: str
+    why: str
+
+
+def learning_claim(learning: dict[str, Any], weights: dict[str, Any] | None = None
+                   ) -> Claim:
+    """Fig. 4 from ``learning.json`` and, if given, ``weights.json``."""
+    from zmpgait.experiments.weights import verdict
+
+    rows = []
+    if weights is not None:
+        rows = [(r["weighting"], r["verdict"], r["best_fitness"]) for r in weights["weightings"]]
+    default = None
+    g = learning["genomes"]
+    z = [r["best_fitness"] for r in g["zmp"]["runs"]]
+    k = [r["best_fitness"] for r in g["kinematic"]["runs"]]
+    default = verdict(z, k)
+    by_name = {name: v["winner"] for name, v, _ in rows}
+    by_name.setdefault("default", default["winner"])
+    winners = set(by_name.values())
+    lo, hi = default["interval"]
+    ours = (f"ZMP − kinematic best fitness, median over {len(z)} seeds: "
+            f"{default['median_difference']:+.1f} [{lo:+.1f}, {hi:+.1f}], "
+            f"Mann-Whitney p = {default['p_value']:.2f}")
+    if weights is not None:
+        ours += "; per weighting: " + ", ".join(f"{n} {w}" for n, w in by_name.items()
+                                                  if n != "default")
+    if winners == {"undecided"}:
+        v = "undecided"
+    elif "zmp" in winners and "kinematic" in winners:
+        v = "depends on the fitness weighting"
+    elif default["winner"] == "zmp" and "kinematic" not in winners:
+        v = "agrees"
+    elif default["winner"] == "kinematic" and "zmp" not in winners:
+        v = "disagrees"
+    else:
+        v = "depends on the fitness weighting"
+    return Claim("Fig. 4: the ZMP genome evolves to a better gait than the kinematic one",
+                 "one ZMP run on the robot; the ZMP gait is the better one",
+                 ours, v, "winner per weighting: "
+                 + ", ".join(f"{n}: {w}" for n, w in by_name.items()))
+
+
+def _ratio_interval(a: np.ndarray, b: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    """mean(a) / mean(b) and its bootstrap 95 % percentile interval."""
+    from scipy import stats
+
+    r = float(np.mean(a) / np.mean(b))
+    if a.size < 2 or b.size < 2:
+        return r, math.nan, math.nan
+    res = stats.bootstrap((a, b), lambda x, y, axis=-1: np.mean(x, axis=axis)
+                          / np.mean(y, axis=axis), n_resamples=9999, method="percentile",
+                          rng=np.random.default_rng(seed))
+    return r, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def _psd_verdict(gaits: dict[str, Any]) -> tuple[str, float, float, float]:
+    a, b = (np.array([t["band"][3] for t in gaits[n]["trials"]]) for n in ("zmp", "kinematic"))
+    r, lo, hi = _ratio_interval(a, b)
+    v = "agrees" if hi < 1 else "disagrees" if lo > 1 else "undecided"
+    return v, r, lo, hi
+
+
+def psd_claim(psd: dict[str, Any]) -> Claim:
+    """Fig. 5 from ``psd.json``."""
+    v, r, lo, hi = _psd_verdict(psd["gaits"])
+    speed = psd["config"]["speed"]
+    cad = (f"at one period, {psd['period_s']:.3f} s" if psd.get("cadence") == "matched"
+           else "each at its own period" + (f" ({psd['note']})" if psd.get("note") else ""))
+    ours = (f"band power ratio ZMP / kinematic at {speed:.0f} mm/s, {cad}: {r:.2f} "
+            f"[{lo:.2f}, {hi:.2f}]")
+    why = f"{len(psd['gaits']['zmp']['trials'])} trials per gait"
+    if "own_cadence" in psd:
+        v_own, r2, lo2, hi2 = _psd_verdict(psd["own_cadence"]["gaits"])
+        ours += f"; at their own periods: {r2:.2f} [{lo2:.2f}, {hi2:.2f}]"
+        if v_own != v:
+            why += f"; matched cadence: {v}, own periods: {v_own}"
+            v = "depends on the cadence"
+    return Claim(f"Fig. 5: the ZMP gait vibrates clearly less at {speed:.0f} mm/s",
+                 "clearly lower spectrum (no number given)", ours, v, why)
+
+
+def newcombe_interval(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
+    """95 % interval of p1 - p2 from the two Wilson intervals (Newcombe 1998, method 10)."""
+    from zmpgait.terrain import wilson_interval
+
+    p1, p2 = k1 / n1, k2 / n2
+    l1, u1 = wilson_interval(k1, n1)
+    l2, u2 = wilson_interval(k2, n2)
+    d = p1 - p2
+    return (d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2),
+            d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2))
+
+
+def terrain_cells(terrain: dict[str, Any], rules: tuple[str, ...] = ("absolute", "relative")
+                  ) -> list[dict[str, Any]]:
+    """Per speed, stick kind and rule: ZMP minus kinematic full-success rate, its
+    Newcombe interval and the cell's outcome (``win``, ``loss``, ``tie``)."""
+    g = terrain["gaits"]
+    if not {"zmp", "kinematic"} <= set(g):
+        return []
+    index = {(r["speed_mm_s"], r.get("sticks")): r for r in g["kinematic"]["table1"]
+             if "unreachable" not in r}
+    cells = []
+    for z in g["zmp"]["table1"]:
+        k = index.get((z["speed_mm_s"], z.get("sticks")))
+        if "unreachable" in z or k is None:
+            continue
+        for rule in rules:
+            a, b = z["rules"][rule], k["rules"][rule]
+            n1, n2 = z["trials"], k["trials"]
+            lo, hi = newcombe_interval(a["full"], n1, b["full"], n2)
+            cells.append({"speed_mm_s": z["speed_mm_s"], "sticks": z.get("sticks", "fixed"),
+                          "rule": rule, "difference": a["full"] / n1 - b["full"] / n2,
+                          "interval": [lo, hi],
+                          "outcome": "win" if lo > 0 else "loss" if hi < 0 else "tie"})
+    return cells
+
+
+def terrain_claim(terrain: dict[str, Any]) -> Claim | None:
+    """Table 1 from ``terrain.json``."""
+    cells = terrain_cells(terrain)
+    if not cells:
+        return None
+    outcomes = {c["outcome"] for c in cells}
+    if outcomes == {"tie"}:
+        v = "undecided"
+    elif "win" in outcomes and "loss" not in outcomes:
+        v = "agrees"
+    elif "loss" in outcomes and "win" not in outcomes:
+        v = "disagrees"
+    else:
+        v = "depends on the speed"
+        for key, words in (("rule", "the lane rule"), ("sticks", "fixed or loose sticks")):
+            groups: dict[str, set[str]] = {}
+            for c in cells:
+                groups.setdefault(c[key], set()).add(c["outcome"])
+            if all(not {"win", "loss"} <= o for o in groups.values()):
+                v = f"depends on {words}"
+                break
+    parts = []
+    for c in cells:
+        lo, hi = c["interval"]
+        parts.append(f"{c['speed_mm_s']:.0f} mm/s {c['sticks']} {c['rule']}: "
+                     f"{100 * c['difference']:+.0f} pts [{100 * lo:+.0f}, {100 * hi:+.0f}]")
+    wins = sum(c["outcome"] == "win" for c in cells)
+    losses = sum(c["outcome"] == "loss" for c in cells)
+    unreachable = [f"{n} {r['speed_mm_s']:.0f} mm/s" for n, gd in terrain["gaits"].items()
+                   for r in gd["table1"] if "unreachable" in r]
+    why = f"{wins} wins, {losses} losses, {len(cells) - wins - losses} ties of {len(cells)}"
+    if unreachable:
+        why += "; not reachable on flat carpet: " + ", ".join(unreachable)
+    return Claim("Table 1: the ZMP gait crosses the stick field more often",
+                 "ZMP 53 / 53 / 67 %, kinematic 27 / 40 / 30 % at 200 / 300 / 400 mm/s",
+                 "ZMP − kinematic full-success rate: " + "; ".join(parts), v, why)
+
+
+def topspeed_claim(top: dict[str, Any]) -> Claim:
+    """Top speed from ``topspeed.json`` (its check and, if measured, its band)."""
+    best = top["best"]
+    mean, std, n = best.get("speed_mm_s_mean"), best.get("speed_mm_s_std"), best["trials"]
+    band = top.get("band")
+    if mean is None:
+        return Claim("Top stable speed 455 mm/s", "455 mm/s", "no stable gait in the check",
+                     "undecided", "the evolved gait fell in the check")
+    half = 1.96 * (std or 0.0) / math.sqrt(max(n, 1))
+    ours = f"{mean:.0f} mm/s [{mean - half:.0f}, {mean + half:.0f}] at the fitted constants"
+    lo, hi = mean - half, mean + half
+    why = f"{n} check trials"
+    if band and band.get("low_mm_s") is not None:
+        lo, hi = min(lo, band["low_mm_s"]), max(hi, band["high_mm_s"])
+        ours += (f"; over the servo constants' band {band['low_mm_s']:.0f} to "
+                 f"{band['high_mm_s']:.0f} mm/s")
+        why += f", {len(band['variants'])} robots of the band"
+        if band.get("censored"):
+            why += f" (censored: {band['censored']})"
+    if lo <= PAPER_TOP_SPEED <= hi:
+        v = "agrees" if not band else "depends on the servo constants (455 is inside the band)"
+        if band and (mean - half <= PAPER_TOP_SPEED <= mean + half):
+            v = "agrees"
+    else:
+        v = "disagrees"
+        why += "; the whole range lies " + ("above" if lo > PAPER_TOP_SPEED else "below")
+    return Claim("Top stable speed 455 mm/s", "455 mm/s (real ERS-7)", ours, v, why)
+
+
+def gather(folders: list[Path]) -> dict[str, dict[str, Any]]:
+    """The experiments' data files found in ``folders``, by kind."""
+    kinds = ("learning", "weights", "psd", "terrain", "topspeed", "start")
+    out: dict[str, dict[str, Any]] = {}
+    for d in folders:
+        for k in kinds:
+            f = Path(d) / f"{k}.json"
+            if f.exists():
+                out[k] = json.loads(f.read_text())
+    return out
+
+
+def claims(data: dict[str, dict[str, Any]]) -> list[Claim]:
+    """Every claim whose data is present."""
+    out = []
+    if "learning" in data:
+        out.append(learning_claim(data["learning"], data.get("weights")))
+    if "psd" in data and {"zmp", "kinematic"} <= set(data["psd"]["gaits"]):
+        out.append(psd_claim(data["psd"]))
+    if "terrain" in data:
+        c = terrain_claim(data["terrain"])
+        if c is not None:
+            out.append(c)
+    if "topspeed" in data:
+        out.append(topspeed_claim(data["topspeed"]))
+    return out
+
+
+def format_claims(items: list[Claim]) -> str:
+    """Markdown table of the claims."""
+    lines = ["| claim | paper | ours [95 % interval] | verdict |", "|---|---|---|---|"]
+    lines += [f"| {c.claim} | {c.paper} | {c.ours} | **{c.verdict}** ({c.why}) |"
+              for c in items]
+    return "\n".join(lines) + "\n"
+
+
+def claims_json(items: list[Claim]) -> list[dict[str, str]]:
+    return [asdict(c) for c in items]
