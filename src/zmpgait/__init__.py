@@ -1,3 +1,3 @@
 """zmpgait: ZMP-planned, GA-evolved trot gaits for a simulated Sony AIBO ERS-7."""
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"

@@ -479,8 +479,8 @@ def paper(
     with user_errors():
         cfg = PaperConfig(scale=scale, steps=tuple(step or STEPS), videos=videos)
         r = run_paper(cfg, out, log=typer.echo)
-    typer.echo(f"whole run {r['wall_s'] / 60:.1f} min; wrote {out}/paper.json and "
-               f"{out}/report/report.html")
+    wall = r.get("last_call", r)["wall_s"]
+    typer.echo(f"{wall / 60:.1f} min; wrote {out}/paper.json and {out}/report/report.html")
 
 
 @app.command()

@@ -26,12 +26,14 @@ Block = tuple[str, Any]  # ("h2"|"p"|"table"|"img"|"video"|"code", content)
 
 def _learning(d: Path) -> list[Block]:
     data = json.loads((d / "learning.json").read_text())
-    rows = [["genome", "seeds", "best fitness, median [min, max]", "best speed of each seed"]]
+    rows = [["genome", "seeds", "best fitness, median [min, max]", "best speed of each seed",
+             "draws screened as infeasible (per seed)"]]
     for genome, g in data["genomes"].items():
         speeds = ", ".join(f"{r['best_speed_mm_s']:.0f}" for r in g["runs"])
+        screened = ", ".join(f"{100 * r.get('screened_share', 0.0):.0f} %" for r in g["runs"])
         rows.append([genome, str(len(g["runs"])),
                      f"{g['best_fitness_median']:.1f} [{g['best_fitness_min']:.1f}, "
-                     f"{g['best_fitness_max']:.1f}]", f"{speeds} mm/s"])
+                     f"{g['best_fitness_max']:.1f}]", f"{speeds} mm/s", screened])
     return [("h2", "Learning curves (paper Fig. 4)"),
             ("p", f"Both genomes evolved by the same GA, population {data['population']}, "
                   f"{data['generations']} generations, seeds {data['seeds']}. The paper shows "
@@ -101,7 +103,10 @@ def _terrain(d: Path) -> list[Block]:
 
 
 def _topspeed(d: Path) -> list[Block]:
-    return [("h2", "Top speed"), ("md", (d / "topspeed.md").read_text())]
+    blocks: list[Block] = [("h2", "Top speed"), ("md", (d / "topspeed.md").read_text())]
+    if (d / "topspeed_band.png").exists():
+        blocks.append(("img", d / "topspeed_band.png"))
+    return blocks
 
 
 KINDS = {"learning.json": _learning, "weights.json": _weights, "start.json": _start,

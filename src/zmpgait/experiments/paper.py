@@ -14,7 +14,8 @@ its own sub-folder of ``DIR``:
 7. ``report``: the HTML and Markdown report with the verdicts of the four
    claims (:mod:`zmpgait.experiments.verdicts`).
 
-``paper.json`` records each step's wall time and the whole run's. Evolutions
+``paper.json`` records each step's wall time and the whole run's (a call with
+only some steps updates theirs and notes itself as ``last_call``). Evolutions
 that were interrupted continue where they stopped (their run folders resume);
 the other steps are re-run. ``scale = "smoke"`` runs the same steps at a tiny
 scale (about two minutes), for the tests.
@@ -88,7 +89,7 @@ def _configs(scale: str) -> dict[str, Any]:
         "learning": LearningConfig(seeds=seeds, population=4, generations=1, evolve=evolve),
         "weights": WeightStudyConfig(weightings=("sigma-0.1", "sigma-1"), seeds=seeds,
                                      population=4, generations=1, evolve=evolve),
-        "start": StartConfig(trials=2, after=1.0),
+        "start": StartConfig(trials=2, after=2.0),
         "psd": PsdConfig(speed=300.0, trials=2, duration=3.0),
         "terrain": TerrainConfig(speeds=(300.0,), trials=2, diameters=(),
                                  sparse_to_dense=False, field=StickField(extent=600.0)),
@@ -106,6 +107,11 @@ def run_paper(cfg: PaperConfig, out: str | Path,
     out.mkdir(parents=True, exist_ok=True)
     confs = _configs(cfg.scale)
     record: dict[str, Any] = {"scale": cfg.scale, "steps": {}}
+    previous = out / "paper.json"
+    if set(cfg.steps) != set(STEPS) and previous.exists():  # keep the other steps' times
+        old = json.loads(previous.read_text())
+        if old.get("scale") == cfg.scale:
+            record = old
     t_all = time.perf_counter()
 
     def gaits() -> dict[str, Any]:
@@ -150,6 +156,9 @@ def run_paper(cfg: PaperConfig, out: str | Path,
         wall = time.perf_counter() - t0
         record["steps"][step] = {"wall_s": wall}
         log(f"[{step}] {wall:.0f} s")
-    record["wall_s"] = time.perf_counter() - t_all
+    if set(cfg.steps) == set(STEPS):
+        record["wall_s"] = time.perf_counter() - t_all
+    else:
+        record["last_call"] = {"steps": list(cfg.steps), "wall_s": time.perf_counter() - t_all}
     atomic_write(out / "paper.json", json.dumps(record, indent=1) + "\n")
     return record

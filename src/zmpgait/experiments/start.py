@@ -6,8 +6,9 @@ sway that starts with a jump in lateral velocity kicks the body's heading;
 the ZMP planner's sway therefore ramps in with a smoothstep
 (:func:`zmpgait.gait.zmp.sway_envelope`). This experiment measures the body's
 true heading change (from the trunk's orientation, not the noisy camera)
-from the start to the end of the ramp, and over the first second after it,
-for:
+from the start to the end of the ramp, and one second later, each heading the
+mean over one gait cycle (the body yaws back and forth with every step; the
+cycle's mean is its heading), for:
 
 - ``zmp``: the ZMP genome's best gait, ZMP planner, smooth sway ramp (the
   default);
@@ -48,7 +49,7 @@ class StartConfig:
     Attributes:
         trials: seeded trials per variant.
         ramp: the ramp's length [s] (the evolutions' own).
-        after: walking time after the ramp [s].
+        after: walking time after the ramp [s] (at least 1 s and a gait cycle).
         start_yaw_deg, start_joint_deg: start perturbation (std) [deg].
     """
 
@@ -63,8 +64,8 @@ class StartConfig:
                 1 <= self.trials <= 10_000):
             raise ValueError(f"start.trials = {self.trials!r} must be an integer in "
                              "[1, 10000]")
-        if not 1.0 <= self.after <= 60.0:
-            raise ValueError(f"start.after = {self.after} s is outside [1, 60]")
+        if not 2.0 <= self.after <= 60.0:
+            raise ValueError(f"start.after = {self.after} s is outside [2, 60]")
 
 
 def heading_deg(trace: Trace) -> np.ndarray:
@@ -108,8 +109,15 @@ def run_start(gaits: dict[str, GaitParams], cfg: StartConfig, out: str | Path
             t = traces[0].t
             ramp0, ramp1 = traces[0].ramp_start, traces[0].walk_start
             psi = np.stack([heading_deg(tr) - heading_deg(tr)[0] for tr in traces])
-            end_ramp = psi[:, int(np.searchsorted(t, ramp1))]
-            one_after = psi[:, int(np.searchsorted(t, ramp1 + 1.0))]
+            period = (gaits["kinematic"] if name == "kinematic" else gaits["zmp"]).timing.period
+
+            def cycle_mean(t0: float, psi: np.ndarray = psi, t: np.ndarray = t,
+                           period: float = period) -> np.ndarray:
+                """Mean heading change over the gait cycle from ``t0`` [deg]."""
+                sel = (t >= t0) & (t < t0 + period)
+                return psi[:, sel].mean(axis=1)
+
+            end_ramp, one_after = cycle_mean(ramp1), cycle_mean(ramp1 + 1.0)
             keep = slice(None, None, 4)
             q = np.percentile(psi, [25, 50, 75], axis=0)
             data["variants"][name] = {
@@ -130,8 +138,9 @@ def format_start(data: dict[str, Any]) -> str:
     """Markdown table: |heading change| at the ramp's end and 1 s later."""
     n = data["config"]["trials"]
     lines = ["## Start transient", "",
-             f"Heading change of the body from the start, {n} seeded trials per variant "
-             "(median of |change| and the 25-75 % range of the change).", "",
+             f"Heading change of the body from the start, {n} seeded trials per variant, "
+             "each the mean over the gait cycle that starts at the ramp's end (and 1 s "
+             "later): the median of |change| and the 25-75 % range of the change.", "",
              "| variant | |Δψ| at the ramp's end | Δψ 25-75 % | |Δψ| 1 s later | "
              "Δψ 25-75 % |", "|---|---|---|---|---|"]
     for name, v in data["variants"].items():

@@ -472,7 +472,7 @@ def run_topspeed(seed_gait: GaitParams, reference: GaitParams, cfg: TopSpeedConf
     writes the results."""
     out = Path(out)
     if cfg.band:  # a bad calibration file stops here, before any simulation
-        bands, source = bands_of(calibration)
+        bands, bands_source = bands_of(calibration)
         band_variants(bands, cfg.band_constants)
     out.mkdir(parents=True, exist_ok=True)
     with Simulator() as sim:
@@ -533,7 +533,8 @@ def run_topspeed(seed_gait: GaitParams, reference: GaitParams, cfg: TopSpeedConf
         "published_mm_s": PUBLISHED,
     }
     if cfg.band:
-        result["band"] = measure_band(best, limits, cfg, bands, source, progress, ref_gait)
+        result["band"] = measure_band(best, limits, cfg, bands, bands_source, progress,
+                                      ref_gait)
     _write(result, out)
     return result
 

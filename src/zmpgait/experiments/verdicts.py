@@ -80,16 +80,12 @@ def learning_claim(learning: dict[str, Any], weights: dict[str, Any] | None = No
     z = [r["best_fitness"] for r in g["zmp"]["runs"]]
     k = [r["best_fitness"] for r in g["kinematic"]["runs"]]
     default = verdict(z, k)
-    by_name = {name: v["winner"] for name, v, _ in rows}
-    by_name.setdefault("default", default["winner"])
+    by_name = {name: v["winner"] for name, v, _ in rows} or {"default": default["winner"]}
     winners = set(by_name.values())
     lo, hi = default["interval"]
     ours = (f"ZMP − kinematic best fitness, median over {len(z)} seeds: "
             f"{default['median_difference']:+.1f} [{lo:+.1f}, {hi:+.1f}], "
             f"Mann-Whitney p = {default['p_value']:.2f}")
-    if weights is not None:
-        ours += "; per weighting: " + ", ".join(f"{n} {w}" for n, w in by_name.items()
-                                                  if n != "default")
     if winners == {"undecided"}:
         v = "undecided"
     elif "zmp" in winners and "kinematic" in winners:
@@ -213,6 +209,12 @@ def terrain_claim(terrain: dict[str, Any]) -> Claim | None:
     unreachable = [f"{n} {r['speed_mm_s']:.0f} mm/s" for n, gd in terrain["gaits"].items()
                    for r in gd["table1"] if "unreachable" in r]
     why = f"{wins} wins, {losses} losses, {len(cells) - wins - losses} ties of {len(cells)}"
+    kinds = sorted({c["sticks"] for c in cells})
+    if len(kinds) > 1:
+        why += " (" + "; ".join(
+            f"{k} sticks: " + "/".join(str(sum(c["sticks"] == k and c["outcome"] == o
+                                               for c in cells)) for o in ("win", "loss", "tie"))
+            for k in kinds) + " wins/losses/ties)"
     if unreachable:
         why += "; not reachable on flat carpet: " + ", ".join(unreachable)
     return Claim("Table 1: the ZMP gait crosses the stick field more often",
@@ -238,7 +240,7 @@ def topspeed_claim(top: dict[str, Any]) -> Claim:
                  f"{band['high_mm_s']:.0f} mm/s")
         why += f", {len(band['variants'])} robots of the band"
         if band.get("censored"):
-            why += f" (censored: {band['censored']})"
+            why += " (censored: " + ", ".join(band["censored"]) + ")"
     if lo <= PAPER_TOP_SPEED <= hi:
         v = "agrees" if not band else "depends on the servo constants (455 is inside the band)"
         if band and (mean - half <= PAPER_TOP_SPEED <= mean + half):
