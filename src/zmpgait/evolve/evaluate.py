@@ -118,18 +118,50 @@ class SimulatorEvaluator:
 
 
 _WORKER: dict[str, object] = {}
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+WORKER_RETRIES = 2
+"""Fresh worker pools a generation may use after a worker dies, before the run stops."""
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Worker watchdog: a parent killed with SIGKILL leaves no orphans behind."""
-    while True:
-        time.sleep(0.5)
-        if os.getppid() != parent:
-            os._exit(0)
+class WorkerError(ChildProcessError):
+    """Worker processes kept dying: the individuals they held could not be evaluated
+    (an ``OSError``: the command line reports it on one line)."""
 
 
-def _worker_init(trial: TrialConfig, metrics: MetricsConfig) -> None:
-    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+def _die_with_parent(parent: int) -> None:
+    """Make this worker end when ``parent`` does, by any signal.
+
+    On Linux the kernel sends SIGKILL when the parent dies
+    (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and as a fallback, a watchdog
+    thread polls the parent's PID every 0.2 s. Either way a parent that died
+    before this worker got here (while it was importing) is noticed at once.
+    """
+    import signal
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:
+        os._exit(0)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.2)
+            if os.getppid() != parent:
+                os._exit(0)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _worker_init(parent: int, trial: TrialConfig, metrics: MetricsConfig) -> None:
+    import signal
+
+    _die_with_parent(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     _WORKER["sim"] = Simulator(nthread=0)
     _WORKER["trial"], _WORKER["metrics"] = trial, metrics
 
@@ -140,19 +172,59 @@ def _worker_evaluate(gaits: list[GaitParams], seeds: list[int]) -> list[Evaluati
 
 
 class ProcessEvaluator:
-    """The ``process`` backend: worker processes (spawned, not forked)."""
+    """The ``process`` backend: worker processes (spawned, not forked).
+
+    A worker that dies (killed, out of memory) breaks its pool: the shares of
+    the population that did not come back are run again on a fresh pool, up
+    to :data:`WORKER_RETRIES` times; each share's result does not depend on
+    the worker that computes it, so the run's files are those of an
+    uninterrupted run.
+    """
 
     def __init__(self, trial: TrialConfig, metrics: MetricsConfig, workers: int) -> None:
         self.workers = max(1, workers)
-        self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
-                                        initializer=_worker_init, initargs=(trial, metrics))
+        self.trial, self.metrics = trial, metrics
+        self.restarts = 0
+        self.pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        from zmpgait import PARENT_ENV
+
+        os.environ[PARENT_ENV] = str(os.getpid())  # the workers inherit it (zmpgait/__init__)
+        return ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                   initializer=_worker_init,
+                                   initargs=(os.getpid(), self.trial, self.metrics))
 
     def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
+        from concurrent.futures.process import BrokenProcessPool
+
         n = len(gaits)
         bounds = [round(k * n / self.workers) for k in range(self.workers + 1)]
-        jobs = [self.pool.submit(_worker_evaluate, list(gaits[a:b]), list(seeds[a:b]))
-                for a, b in itertools.pairwise(bounds) if b > a]
-        return [e for j in jobs for e in j.result()]
+        shares = [(a, b) for a, b in itertools.pairwise(bounds) if b > a]
+        done: dict[tuple[int, int], list[Evaluation]] = {}
+        for _ in range(WORKER_RETRIES + 1):
+            broken = False
+            try:  # a worker that died between rounds breaks the pool at submit
+                jobs = {share: self.pool.submit(_worker_evaluate,
+                                                list(gaits[share[0]:share[1]]),
+                                                list(seeds[share[0]:share[1]]))
+                        for share in shares if share not in done}
+            except BrokenProcessPool:
+                jobs, broken = {}, True
+            for share, job in jobs.items():
+                try:
+                    done[share] = job.result()
+                except BrokenProcessPool:
+                    broken = True
+            if not broken:
+                return [e for share in shares for e in done[share]]
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.restarts += 1
+            self.pool = self._new_pool()
+        lost = [f"{a}-{b - 1}" for a, b in shares if (a, b) not in done]
+        raise WorkerError(f"worker processes died {WORKER_RETRIES + 1} times evaluating "
+                          f"individuals {', '.join(lost)} of this round; the last checkpoint "
+                          "is intact: continue with zmpgait evolve --resume RUN_DIR")
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)

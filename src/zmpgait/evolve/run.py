@@ -13,15 +13,25 @@ Run folder:
 - at the end: ``best_gait.toml`` (loadable by ``zmpgait walk --gait``),
   ``summary.json``, ``learning_curve.png``.
 
-A kill at any moment leaves the last checkpoint intact; ``resume`` truncates
-the logs to the checkpoint's lengths and continues. Because every random
-draw comes from the checkpointed generator and every trial's seed from the
-count of evaluations, the resumed run ends exactly where an uninterrupted one
-does.
+- ``.lock``: held (``fcntl.flock``) by the one process that runs in the
+  folder, with its PID; a second run, ``--force`` or ``--resume`` on a live
+  folder is refused naming that PID; the lock of a killed run is free (the
+  kernel drops it with the process) and is taken over.
+
+A kill at any moment leaves the last checkpoint intact. The checkpoint
+records the hash of ``config.toml`` and the length and SHA-256 of the part
+of each log it covers; ``resume`` refuses a changed config (naming the
+fields), refuses a log shorter than that or whose covered part differs, and
+only then truncates the logs back to the checkpoint's lengths (never pads
+them) and continues. Because every random draw comes from the checkpointed
+generator and every trial's seed from the count of evaluations, the resumed
+run ends exactly where an uninterrupted one does.
 """
 
 from __future__ import annotations
 
+import fcntl
+import hashlib
 import json
 import math
 import os
@@ -43,7 +53,8 @@ from zmpgait.gait.presets import DEFAULT_PRESET, preset
 from zmpgait.robot.ers7 import ers7
 from zmpgait.tomlio import read_toml
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
+LOCK_NAME = ".lock"
 
 
 class RunFolderError(ValueError):
@@ -70,6 +81,73 @@ def _append(path: Path, lines: list[str]) -> int:
         f.flush()
         os.fsync(f.fileno())
     return path.stat().st_size
+
+
+def _prefix_sha256(path: Path, size: int) -> str:
+    """SHA-256 of the first ``size`` bytes of ``path``."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        left = size
+        while left > 0:
+            chunk = f.read(min(left, 1 << 20))
+            if not chunk:
+                break
+            h.update(chunk)
+            left -= len(chunk)
+    return h.hexdigest()
+
+
+class RunLock:
+    """The advisory lock of a run folder, held for the life of a run.
+
+    Raises:
+        RunFolderError: another live process holds it (its PID is named).
+    """
+
+    def __init__(self, folder: Path) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self.path = folder / LOCK_NAME
+        self._fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self._fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(self._fd)
+            self._fd = None
+            raise RunFolderError(f"run folder {folder} is in use by process {holder} "
+                                 "(one run per folder; wait for it or stop it)") from None
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def __del__(self) -> None:
+        self.release()
+
+
+def _config_diff(old: str, new: str) -> list[str]:
+    """Dotted names of the fields that differ between two config TOML texts."""
+    import tomllib
+
+    def flat(d: dict, prefix: str = "") -> dict[str, object]:
+        out: dict[str, object] = {}
+        for k, v in d.items():
+            if isinstance(v, dict):
+                out.update(flat(v, f"{prefix}{k}."))
+            else:
+                out[f"{prefix}{k}"] = v
+        return out
+
+    try:
+        a, b = flat(tomllib.loads(old)), flat(tomllib.loads(new))
+    except tomllib.TOMLDecodeError:
+        return ["(unreadable)"]
+    return sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
 
 
 def _finite(v: float) -> float | None:
@@ -117,13 +195,21 @@ class Evolution:
                             rng=ga_rng, accept=self._plannable if cfg.ga.screen_draws else None)
         self.trials = 0
         self.wall_s = 0.0
+        self.worker_restarts = 0  # worker pools replaced after a worker died
         self.seed_eval: dict[str, Any] | None = None
         self.best_record: dict[str, Any] | None = None
         self._last_logged = -1  # generation last written to generations.jsonl
-        if _resume:
-            self._load_checkpoint()
-        else:
-            self._create(force)
+        if not _resume:
+            self._check_is_run_folder()
+        self.lock = RunLock(self.out)
+        try:
+            if _resume:
+                self._load_checkpoint()
+            else:
+                self._create(force)
+        except BaseException:
+            self.lock.release()
+            raise
 
     def _plannable(self, x: np.ndarray) -> bool:
         """The GA's feasibility screen: can the decoded gait be planned?"""
@@ -143,6 +229,17 @@ class Evolution:
     @property
     def checkpoint(self) -> Path:
         return self.out / "checkpoint.json"
+
+    def _check_is_run_folder(self) -> None:
+        """Refuse a non-empty folder that is not a run folder, before touching it."""
+        if not self.out.is_dir() or (self.out / "config.toml").exists():
+            return
+        others = sorted(p.name for p in self.out.iterdir() if p.name != LOCK_NAME)
+        if others:
+            raise RunFolderError(
+                f"{self.out} is not a zmpgait run folder (no config.toml) and is not empty "
+                f"(it holds {', '.join(others[:3])}{' ...' if len(others) > 3 else ''}); "
+                "choose a new or empty folder (--force only replaces a run folder)")
 
     def _create(self, force: bool) -> None:
         cfg_path = self.out / "config.toml"
@@ -170,19 +267,68 @@ class Evolution:
         cfg = config_from_dict(read_toml(cfg_path, "run config"))
         return cls(cfg, out, _resume=True)
 
+    def _checked_state(self) -> dict[str, Any]:
+        """The checkpoint, validated field by field (one-line errors)."""
+        where = str(self.checkpoint)
+        try:
+            state = json.loads(self.checkpoint.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise RunFolderError(f"{where} cannot be read as JSON ({exc}); the run cannot "
+                                 "resume: start it over with --force") from None
+        if not isinstance(state, dict):
+            raise RunFolderError(f"{where} holds {type(state).__name__}, not a checkpoint "
+                                 "object; start the run over with --force")
+        version = state.get("version")
+        if version not in (1, CHECKPOINT_VERSION):
+            raise RunFolderError(f"{where} has version {version!r}; this zmpgait reads "
+                                 f"versions 1 and {CHECKPOINT_VERSION}")
+        need = {"ga": dict, "trials": int, "wall_s": (int, float),
+                "individuals_bytes": int, "generations_bytes": int}
+        for key, kind in need.items():
+            v = state.get(key)
+            if isinstance(v, bool) or not isinstance(v, kind) or (
+                    not isinstance(v, dict) and v < 0):
+                raise RunFolderError(f"{where}: field {key!r} = {v!r} is missing or not a "
+                                     "non-negative number; start the run over with --force")
+        return state
+
     def _load_checkpoint(self) -> None:
         if not self.checkpoint.exists():  # killed before the first checkpoint
             self.individuals.write_text("")
             self.generations_log.write_text("")
             return
-        state = json.loads(self.checkpoint.read_text())
-        if state.get("version") != CHECKPOINT_VERSION:
-            raise RunFolderError(f"{self.checkpoint} has an unknown version")
-        self.ga.load_state(state["ga"])
+        state = self._checked_state()
+        config_text = (self.out / "config.toml").read_text()
+        stored = state.get("config_toml")
+        if stored is not None and stored != config_text:
+            changed = ", ".join(_config_diff(stored, config_text))
+            raise RunFolderError(f"{self.out / 'config.toml'} was changed after the run "
+                                 f"started ({changed}); resuming would mix two runs: restore "
+                                 "it, or start over with --force")
+        for path, size, digest in (
+                (self.individuals, state["individuals_bytes"], state.get("individuals_sha256")),
+                (self.generations_log, state["generations_bytes"],
+                 state.get("generations_sha256"))):
+            have = path.stat().st_size if path.exists() else -1
+            if have < size:
+                raise RunFolderError(
+                    f"{path} holds {max(have, 0)} bytes but the checkpoint covers {size}: "
+                    "the log was cut or lost; the run cannot resume (start it over with "
+                    "--force)")
+            if digest is not None and _prefix_sha256(path, size) != digest:
+                raise RunFolderError(
+                    f"{path}: the first {size} bytes differ from what the checkpoint "
+                    "recorded (the log was edited); the run cannot resume (start it over "
+                    "with --force)")
+        try:
+            self.ga.load_state(state["ga"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise RunFolderError(f"{self.checkpoint}: its GA state is damaged ({exc}); "
+                                 "start the run over with --force") from None
         self.trials = state["trials"]
-        self.wall_s = state["wall_s"]
-        self.seed_eval = state["seed_eval"]
-        self.best_record = state["best_record"]
+        self.wall_s = float(state["wall_s"])
+        self.seed_eval = state.get("seed_eval")
+        self.best_record = state.get("best_record")
         if self.ga.phase != "init":
             self._last_logged = self.ga.generation
         for path, size in ((self.individuals, state["individuals_bytes"]),
@@ -195,7 +341,10 @@ class Evolution:
         state = {"version": CHECKPOINT_VERSION, "ga": self.ga.state_dict(),
                  "trials": self.trials, "wall_s": self.wall_s, "seed_eval": self.seed_eval,
                  "best_record": self.best_record, "individuals_bytes": ind_bytes,
-                 "generations_bytes": gen_bytes}
+                 "generations_bytes": gen_bytes,
+                 "individuals_sha256": _prefix_sha256(self.individuals, ind_bytes),
+                 "generations_sha256": _prefix_sha256(self.generations_log, gen_bytes),
+                 "config_toml": self.cfg.to_toml()}
         atomic_write(self.checkpoint, json.dumps(state))
 
     # -- loop -----------------------------------------------------------------
@@ -206,20 +355,25 @@ class Evolution:
         if not cfg.objective.plain:
             evaluator = ObjectiveEvaluator(evaluator, cfg.objective)
         try:
-            while not self.ga.done:
-                t0 = time.perf_counter()
-                self._round(evaluator)
-                self.wall_s += time.perf_counter() - t0
-                ind_bytes = self.individuals.stat().st_size
-                gen_bytes = self.generations_log.stat().st_size
-                if self.ga.phase != "init" and self._last_logged != self.ga.generation:
-                    gen_bytes = self._log_generation()
-                self._save_checkpoint(ind_bytes, gen_bytes)
-                if progress is not None and self.ga.phase != "init":
-                    progress(self._progress())
+            try:
+                while not self.ga.done:
+                    t0 = time.perf_counter()
+                    self._round(evaluator)
+                    self.wall_s += time.perf_counter() - t0
+                    ind_bytes = self.individuals.stat().st_size
+                    gen_bytes = self.generations_log.stat().st_size
+                    if self.ga.phase != "init" and self._last_logged != self.ga.generation:
+                        gen_bytes = self._log_generation()
+                    self._save_checkpoint(ind_bytes, gen_bytes)
+                    if progress is not None and self.ga.phase != "init":
+                        progress(self._progress())
+            finally:
+                inner = getattr(evaluator, "inner", evaluator)
+                self.worker_restarts += getattr(inner, "restarts", 0)
+                evaluator.close()
+            return self.finish()
         finally:
-            evaluator.close()
-        return self.finish()
+            self.lock.release()
 
     def _round(self, evaluator: Any) -> None:
         ga, genome = self.ga, self.genome
@@ -302,6 +456,7 @@ class Evolution:
             "screened": self.ga.screened, "drawn": self.ga.drawn,
             "screened_share": self.ga.screened_share,
             "invalid_trials": self._invalid_trials(),
+            "worker_restarts": self.worker_restarts,
             "wall_s": self.wall_s, "trials_per_s": self.trials / max(self.wall_s, 1e-9),
             "best_gait": "best_gait.toml",
         }

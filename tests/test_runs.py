@@ -1,0 +1,223 @@
+"""Run folders that nothing corrupts: one writer, checked resumes, worker deaths
+survived, no orphans (real processes, real SIGKILLs)."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from zmpgait.evolve.config import load_config
+from zmpgait.evolve.run import Evolution, RunFolderError, RunLock
+
+SMALL = """
+[run]
+genome = "zmp"
+seed = 3
+[ga]
+population = 8
+generations = 6
+[trial]
+duration = 2.0
+"""
+LONG = SMALL.replace("generations = 6", "generations = 400")
+CLI = [sys.executable, "-m", "zmpgait.cli"]
+
+
+def _children(pid: int) -> list[int]:
+    """PIDs whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _wait(cond, timeout: float = 120.0, step: float = 0.02) -> bool:
+    end = time.time() + timeout
+    while time.time() < end:
+        if cond():
+            return True
+        time.sleep(step)
+    return False
+
+
+def _generation(run: Path) -> int:
+    try:
+        return json.loads((run / "checkpoint.json").read_text())["ga"]["generation"]
+    except (FileNotFoundError, json.JSONDecodeError, KeyError):
+        return -1
+
+
+def _start(config: Path, run: Path) -> subprocess.Popen:
+    return subprocess.Popen([*CLI, "evolve", "--config", str(config), "--out", str(run),
+                             "--no-progress"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def _files(d: Path):
+    """What a run's result is (generations.jsonl also holds wall times)."""
+    gens = [{k: v for k, v in json.loads(line).items() if k != "wall_s"}
+            for line in (d / "generations.jsonl").open()]
+    return (d / "individuals.jsonl").read_text(), gens, (d / "best_gait.toml").read_text()
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished small run, and its config file."""
+    root = tmp_path_factory.mktemp("finished")
+    cfg = root / "small.toml"
+    cfg.write_text(SMALL)
+    Evolution(load_config(cfg), root / "run").run()
+    return root / "run", cfg
+
+
+def test_one_run_per_folder_and_a_killed_runs_lock_is_taken_over(tmp_path):
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(LONG)
+    run = tmp_path / "run"
+    proc = _start(cfg, run)
+    try:
+        assert _wait(lambda: _generation(run) >= 1)
+        for args in (["--resume", str(run)],
+                     ["--config", str(cfg), "--out", str(run), "--force"]):
+            res = subprocess.run([*CLI, "evolve", *args, "--no-progress"],
+                                 capture_output=True, text=True)
+            assert res.returncode == 2
+            assert res.stderr.strip() == (f"zmpgait: error: run folder {run} is in use by "
+                                          f"process {proc.pid} (one run per folder; wait for "
+                                          "it or stop it)")
+        assert (run / "individuals.jsonl").stat().st_size > 0  # --force deleted nothing
+        with pytest.raises(RunFolderError, match=f"in use by process {proc.pid}"):
+            RunLock(run)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    # the kernel dropped the killed run's lock: a resume takes it over
+    ev = Evolution.resume(run)
+    assert (run / ".lock").read_text().strip() == str(os.getpid())
+    ev.lock.release()
+
+
+def _resume_error(run: Path) -> str:
+    res = subprocess.run([*CLI, "evolve", "--resume", str(run), "--no-progress"],
+                         capture_output=True, text=True)
+    assert res.returncode == 2, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+    return res.stderr
+
+
+def test_resume_refuses_what_it_cannot_trust_and_never_pads_a_log(tmp_path, finished):
+    src, _ = finished
+    cases = {}
+    # a log cut shorter than the checkpoint covers
+    cut = tmp_path / "cut"
+    shutil.copytree(src, cut)
+    log = cut / "individuals.jsonl"
+    log.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
+    before = log.read_bytes()
+    cases["cut"] = (cut, "the log was cut or lost")
+    # a log whose covered part was edited
+    edited = tmp_path / "edited"
+    shutil.copytree(src, edited)
+    g = edited / "generations.jsonl"
+    g.write_text(g.read_text().replace('"generation": 1', '"generation": 9', 1))
+    cases["edited"] = (edited, "the log was edited")
+    # an edited config
+    conf = tmp_path / "config"
+    shutil.copytree(src, conf)
+    c = conf / "config.toml"
+    c.write_text(c.read_text().replace("population = 8", "population = 12")
+                 .replace("seed = 3", "seed = 5"))
+    cases["config"] = (conf, "was changed after the run started (ga.population, run.seed)")
+    # damaged checkpoints
+    for name, text in (("list", "[]"), ("null", "null"), ("empty", ""), ("cut-json", '{"ga"'),
+                       ("no-ga", '{"version": 2, "trials": 3}')):
+        d = tmp_path / f"ckpt-{name}"
+        shutil.copytree(src, d)
+        (d / "checkpoint.json").write_text(text)
+        cases[name] = (d, "checkpoint.json")
+    for name, (d, words) in cases.items():
+        assert words in _resume_error(d), name
+    assert log.read_bytes() == before and b"\0" not in log.read_bytes()
+    # the untouched copy resumes (it is finished: only re-summarised)
+    ok = tmp_path / "ok"
+    shutil.copytree(src, ok)
+    res = subprocess.run([*CLI, "evolve", "--resume", str(ok), "--no-progress"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert _files(ok) == _files(src)
+
+
+def test_a_killed_worker_is_replaced_and_the_run_is_unchanged(tmp_path, finished):
+    ref, cfg = finished
+    run = tmp_path / "run"
+    proc = subprocess.Popen([*CLI, "evolve", "--config", str(cfg), "--out", str(run),
+                             "--no-progress"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert _wait(lambda: _generation(run) >= 1 and len(_workers(proc.pid)) == 2)
+        os.kill(_workers(proc.pid)[0], signal.SIGKILL)
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        assert json.loads((run / "summary.json").read_text())["worker_restarts"] == 1
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert _files(run) == _files(ref)
+
+
+def _workers(pid: int) -> list[int]:
+    return [c for c in _children(pid)
+            if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
+
+
+@pytest.mark.parametrize("when", ["at-start", "mid-run"])
+def test_workers_end_with_their_parent(tmp_path, when):
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(LONG)
+    run = tmp_path / "run"
+    proc = _start(cfg, run)
+    try:
+        if when == "at-start":  # while the workers are still importing
+            assert _wait(lambda: len(_children(proc.pid)) >= 2, step=0.005)
+        else:
+            assert _wait(lambda: _generation(run) >= 1)
+        family = _children(proc.pid)
+        assert family
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert _wait(lambda: not any(_alive(p) for p in family), timeout=2.0), \
+        [p for p in family if _alive(p)]
+
+
+def test_out_is_never_someone_elses_folder(tmp_path, finished):
+    _, cfg = finished
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "summary.json").write_text("my notes")
+    for force in ([], ["--force"]):
+        res = subprocess.run([*CLI, "evolve", "--config", str(cfg), "--out", str(mine),
+                              "--no-progress", *force], capture_output=True, text=True)
+        assert res.returncode == 2 and "is not a zmpgait run folder" in res.stderr
+    assert (mine / "summary.json").read_text() == "my notes"
+    assert sorted(p.name for p in mine.iterdir()) == ["summary.json"]  # nothing added
