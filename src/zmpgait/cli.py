@@ -8,7 +8,6 @@ work, and turns a user mistake into a one-line error (exit code 2).
 from __future__ import annotations
 
 import contextlib
-import json
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,6 +17,7 @@ import typer
 
 from zmpgait.gait.kinematic import InfeasibleGait
 from zmpgait.gait.params import ParameterError
+from zmpgait.jsonio import dumps as strict_json
 
 app = typer.Typer(
     add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
@@ -77,7 +77,7 @@ def walk(
             write_video(result, video)
     summary = result.summary()
     if json_out:
-        typer.echo(json.dumps(summary))
+        typer.echo(strict_json(summary))
         return
     typer.echo(format_metrics(summary))
     if out is not None:
@@ -536,7 +536,7 @@ def bench(
         else:
             r = b.run_bench(duration=duration, repeats=repeats, threads=threads)
             text = b.format_bench(r)
-    typer.echo(json.dumps(r.as_dict()) if json_out else text)
+    typer.echo(strict_json(r.as_dict()) if json_out else text)
 
 
 @app.command()
@@ -579,7 +579,7 @@ def calibrate(
         files = write_calibration(cal, out)
     d = cal.as_dict()
     if json_out:
-        typer.echo(json.dumps(d))
+        typer.echo(strict_json(d))
         return
     typer.echo(format_calibration(d))
     typer.echo("wrote " + ", ".join(str(f) for f in files))

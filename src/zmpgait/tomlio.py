@@ -16,16 +16,65 @@ from typing import Any
 
 from zmpgait.gait.params import ParameterError
 
+MAX_BYTES = 1 << 20
+"""Largest TOML file read [bytes]: this project's files are a few kB."""
+
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
-    """Parse a TOML file; :class:`ParameterError` says ``what`` is missing or broken."""
+    """Parse a TOML file; :class:`ParameterError` says ``what`` is missing or broken.
+
+    Only a regular file of at most :data:`MAX_BYTES` of UTF-8 text is read (a
+    FIFO, a device or a folder would hang or fail later); every way it can
+    fail is one line naming the file.
+    """
+    import stat
+
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        st = path.stat()
     except FileNotFoundError:
         raise ParameterError(f"{what} {path} does not exist") from None
+    except OSError as exc:
+        raise ParameterError(f"{what} {path} cannot be read ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise ParameterError(f"{what} {path} is {kind}; a TOML file is expected")
+    if st.st_size > MAX_BYTES:
+        raise ParameterError(f"{what} {path} is {st.st_size} bytes; at most {MAX_BYTES} "
+                             "are read (a TOML file of a few kB is expected)")
+    try:
+        with open(path, "rb") as f:
+            text = f.read(MAX_BYTES + 1).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{what} {path} is not UTF-8 text (byte {exc.start}); a TOML "
+                             "file is expected") from None
+    except OSError as exc:
+        raise ParameterError(f"{what} {path} cannot be read ({exc.strerror})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{what} {path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ParameterError(f"{what} {path} is nested too deeply to be a gait or config "
+                             "file") from None
+
+
+_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r",
+            "\b": "\\b", "\f": "\\f"}
+
+
+def _string(v: str) -> str:
+    """A TOML basic string: escapes and control characters written so that it
+    reads back as ``v``."""
+    out = []
+    for ch in v:
+        if ch in _ESCAPES:
+            out.append(_ESCAPES[ch])
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
 
 
 def _value(v: Any) -> str:
@@ -40,7 +89,7 @@ def _value(v: Any) -> str:
             return "nan"
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return _string(v)
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} {v!r} to TOML")

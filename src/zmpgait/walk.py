@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +15,7 @@ from zmpgait.gait.kinematic import InfeasibleGait
 from zmpgait.gait.params import GaitParams, ParameterError
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
+from zmpgait.jsonio import dumps as strict_json
 from zmpgait.metrics import Metrics, MetricsConfig, measure
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
@@ -88,7 +88,7 @@ def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = []
     p = out / "metrics.json"
-    p.write_text(json.dumps(result.summary(), indent=2) + "\n")
+    p.write_text(strict_json(result.summary(), indent=2) + "\n")
     files.append(p)
     p = out / "gait.toml"
     p.write_text(dump_gait(result.gait))

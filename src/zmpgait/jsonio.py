@@ -1,0 +1,28 @@
+"""Strict JSON out: a number that is not finite is written as ``null``.
+
+Python's ``json`` writes ``NaN`` and ``Infinity``, which are not JSON; a
+metric that could not be measured (a trial too short, no two-leg stance) is
+NaN inside the project and ``null`` in what it prints or writes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+
+def finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (recursively)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [finite(v) for v in obj]
+    return obj
+
+
+def dumps(obj: Any, **kw: Any) -> str:
+    """Strict JSON text of ``obj`` (see module doc)."""
+    return json.dumps(finite(obj), allow_nan=False, **kw)
