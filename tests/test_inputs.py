@@ -77,3 +77,40 @@ def test_json_out_is_strict():
 
     d = json.loads(res.stdout, parse_constant=refuse)
     assert d["fitness"] is None
+
+
+@pytest.mark.parametrize("table, line, words", [
+    ("run", "seed_gait = 5", "run.seed_gait = 5: must be a string"),
+    ("run", "preset = [1]", "run.preset = [1]: must be a string"),
+    ("run", 'free = ["timing.period", "timing.period"]', "names 'timing.period' twice"),
+    ("weights", 'speed = "x"', "weights.speed = 'x': must be a number"),
+    ("weights", "accel_change = -1.0", "weights.accel_change = -1.0 must be a number in"),
+    ("metrics", 'skip = "x"', "metrics.skip = 'x': must be a number"),
+    ("metrics", "fall_height = 5.0", "metrics.fall_height = 5.0 must be a number in"),
+    ("trial", "seed = 1.5", "trial.seed = 1.5: must be an integer"),
+    ("trial", "duration = true", "trial.duration = True: must be a number"),
+    ("ga", "population = 8.0", "ga.population = 8.0: must be an integer"),
+    ("ga", "fitness_threshold = nan", "ga.fitness_threshold = nan: must be a number"),
+])
+def test_every_config_field_is_checked_before_any_folder_is_made(tmp_path, table, line, words):
+    from zmpgait.evolve.config import load_config
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"[{table}]\n{line}\n")
+    with pytest.raises(ParameterError, match="^" + str(cfg) + ": ") as exc:
+        load_config(cfg)
+    assert words in str(exc.value) and "\n" not in str(exc.value)
+    res = subprocess.run([*CLI, "evolve", "--config", str(cfg), "--out", str(tmp_path / "run")],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and words in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "run").exists()
+
+
+def test_model_out_that_is_a_file_is_one_line(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("mine")
+    res = subprocess.run([*CLI, "model", "--out", str(f)], capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 2 and res.stderr.strip() == (
+        f"zmpgait: error: --out {f} is a file; a folder is expected")
+    assert f.read_text() == "mine"

@@ -594,9 +594,12 @@ def model(
     from zmpgait.robot.mjcf import robot_mjcf, to_xml
     from zmpgait.world import scene_xml
 
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "robot.xml").write_text(to_xml(robot_mjcf(ers7())))
-    (out / "scene.xml").write_text(scene_xml())
+    with user_errors():
+        if out.exists() and not out.is_dir():
+            raise ParameterError(f"--out {out} is a file; a folder is expected")
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "robot.xml").write_text(to_xml(robot_mjcf(ers7())))
+        (out / "scene.xml").write_text(scene_xml())
     typer.echo(f"wrote {out / 'robot.xml'} and {out / 'scene.xml'}")
 
 

@@ -56,6 +56,13 @@ class FitnessWeights:
     accel_change: float = 1.0
     frame_loss: float = 1.0
 
+    def __post_init__(self) -> None:
+        for name in ("speed", "direction", "accel_change", "frame_loss"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                    0.0 <= v <= 1e6):
+                raise ValueError(f"weights.{name} = {v!r} must be a number in [0, 1e6]")
+
 
 @dataclass(frozen=True)
 class MetricsConfig:
@@ -77,6 +84,16 @@ class MetricsConfig:
     fall_tilt_deg: float = 60.0
     cop_support: bool = True
     weights: FitnessWeights = field(default_factory=FitnessWeights)
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("skip", 0.0, 60.0), ("blur_threshold", 1e-3, 100.0),
+                             ("fall_height", 0.0, 1.0), ("fall_tilt_deg", 1.0, 180.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
+                raise ValueError(f"metrics.{name} = {v!r} must be a number in [{lo:g}, {hi:g}]")
+        if not isinstance(self.cop_support, bool):
+            raise ValueError(f"metrics.cop_support = {self.cop_support!r} must be true or "
+                             "false")
 
 
 @dataclass(frozen=True)

@@ -62,7 +62,16 @@ class RunConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"run.{name} = {v!r} must be a non-negative integer")
-        object.__setattr__(self, "free", tuple(self.free))
+        for name in ("preset", "seed_gait"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"run.{name} = {getattr(self, name)!r} must be a string")
+        free = tuple(self.free)
+        if not all(isinstance(g, str) for g in free):
+            raise ValueError(f"run.free = {list(free)!r} must be a list of gene names")
+        twice = sorted({g for g in free if free.count(g) > 1})
+        if twice:
+            raise ValueError(f"run.free names {twice[0]!r} twice; each gene once")
+        object.__setattr__(self, "free", free)
 
 
 @dataclass(frozen=True)
@@ -103,13 +112,45 @@ _TABLES = {"run": RunConfig, "ga": GAConfig, "trial": TrialConfig, "metrics": Me
            "weights": FitnessWeights, "objective": ObjectiveConfig}
 
 
+def _check_type(table: str, key: str, default: Any, v: Any) -> None:
+    """``v`` must be of the kind of the field's default: a number (not a boolean,
+    not NaN) for a number, an integer for an integer, a string, a boolean, or a
+    list of strings for a tuple."""
+    import math
+
+    where = f"{table}.{key} = {v!r}"
+    if isinstance(default, bool):
+        ok, kind = isinstance(v, bool), "true or false"
+    elif isinstance(default, int):
+        ok, kind = isinstance(v, int) and not isinstance(v, bool), "an integer"
+    elif isinstance(default, float):
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and not (
+            isinstance(v, float) and math.isnan(v))
+        kind = "a number"
+    elif isinstance(default, str):
+        ok, kind = isinstance(v, str), "a string"
+    elif isinstance(default, tuple):
+        ok = isinstance(v, list | tuple) and all(isinstance(x, str | int | float)
+                                                 and not isinstance(x, bool) for x in v)
+        kind = "a list"
+    else:
+        return
+    if not ok:
+        raise ParameterError(f"{where}: must be {kind}")
+
+
 def _build(table: str, cls: type, values: Any) -> Any:
     if not isinstance(values, dict):
         raise ParameterError(f"[{table}] must be a table, got {values!r}")
-    names = [f.name for f in dataclasses.fields(cls) if f.name != "weights"]
-    for key in values:
-        if key not in names:
-            raise ParameterError(f"unknown key {table}.{key!r}; allowed: {', '.join(names)}")
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "weights"}
+    for key, v in values.items():
+        if key not in fields:
+            raise ParameterError(f"unknown key {table}.{key!r}; allowed: {', '.join(fields)}")
+        f = fields[key]
+        default = (f.default if f.default is not dataclasses.MISSING
+                   else f.default_factory() if f.default_factory is not dataclasses.MISSING
+                   else None)
+        _check_type(table, key, default, v)
     try:
         return cls(**values)
     except (TypeError, ValueError) as exc:
