@@ -114,3 +114,15 @@ def test_model_out_that_is_a_file_is_one_line(tmp_path):
     assert res.returncode == 2 and res.stderr.strip() == (
         f"zmpgait: error: --out {f} is a file; a folder is expected")
     assert f.read_text() == "mine"
+
+
+@pytest.mark.parametrize("args, words", [
+    (["walk", "--duration", "abc"], "Invalid value for '--duration'"),
+    (["walkk"], "No such command 'walkk'"),
+    (["evolve", "--population"], "requires an argument"),
+])
+def test_argument_errors_are_one_line_with_status_2(args, words):
+    res = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("zmpgait: error: ") and words in lines[0]

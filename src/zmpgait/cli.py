@@ -603,9 +603,35 @@ def model(
     typer.echo(f"wrote {out / 'robot.xml'} and {out / 'scene.xml'}")
 
 
-def main() -> None:
-    """Console-script entry point."""
-    app(prog_name="zmpgait")
+def main() -> int:
+    """Console-script entry point: argument errors on one line, exit status 2;
+    Ctrl-C exits 130 with one line.
+
+    The command-line library's own errors (Click's, vendored by newer Typer)
+    are recognised by what they offer (``format_message`` and ``exit_code``),
+    not by their module, which differs between Typer versions.
+    """
+    try:
+        rc = app(prog_name="zmpgait", standalone_mode=False)
+    except KeyboardInterrupt:
+        typer.echo("zmpgait: interrupted", err=True)
+        return 130
+    except Exception as exc:
+        kind = type(exc).__name__
+        if kind == "Abort":
+            typer.echo("zmpgait: interrupted", err=True)
+            return 130
+        if not (hasattr(exc, "format_message") and hasattr(exc, "exit_code")):
+            raise
+        if kind == "NoArgsIsHelpError":  # a bare command group: its help
+            typer.echo(exc.format_message())
+            return 0
+        message = " ".join(exc.format_message().split())
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see {ctx.command_path} --help)" if ctx is not None else ""
+        typer.echo(f"zmpgait: error: {message}{hint}", err=True)
+        return int(exc.exit_code)
+    return rc if isinstance(rc, int) else 0
 
 
 if __name__ == "__main__":
