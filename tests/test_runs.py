@@ -12,19 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from tests.test_evolve import SMALL
 from zmpgait.evolve.config import load_config
 from zmpgait.evolve.run import Evolution, RunFolderError, RunLock
 
-SMALL = """
-[run]
-genome = "zmp"
-seed = 3
-[ga]
-population = 8
-generations = 6
-[trial]
-duration = 2.0
-"""
 LONG = SMALL.replace("generations = 6", "generations = 400")
 CLI = [sys.executable, "-m", "zmpgait.cli"]
 
