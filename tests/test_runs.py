@@ -212,3 +212,20 @@ def test_out_is_never_someone_elses_folder(tmp_path, finished):
         assert res.returncode == 2 and "is not a zmpgait run folder" in res.stderr
     assert (mine / "summary.json").read_text() == "my notes"
     assert sorted(p.name for p in mine.iterdir()) == ["summary.json"]  # nothing added
+
+
+def test_ctrl_c_stops_a_run_quietly_and_it_resumes(tmp_path):
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(LONG)
+    run = tmp_path / "run"
+    proc = subprocess.Popen([*CLI, "evolve", "--config", str(cfg), "--out", str(run),
+                             "--no-progress"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert _wait(lambda: _generation(run) >= 1)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends: the whole group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1 and f"--resume {run}" in err
+    ev = Evolution.resume(run)  # the checkpoint is intact
+    assert ev.ga.generation >= 1
+    ev.lock.release()

@@ -11,7 +11,8 @@ def _follow_parent() -> None:
 
     A spawned worker imports this package before anything heavy (the parent's
     main module, or the unpickled worker function); if the parent dies while
-    the worker is still importing, the worker must not live on. On Linux the
+    the worker is still importing, the worker must not live on, and a Ctrl-C
+    in the terminal is the parent's alone (the worker ignores SIGINT). On Linux the
     kernel then sends SIGKILL (``prctl(PR_SET_PDEATHSIG)``); a parent already
     gone by now ends the worker at once. :mod:`zmpgait.evolve.evaluate` adds a
     watchdog thread once the worker runs.
@@ -23,9 +24,11 @@ def _follow_parent() -> None:
     if not parent.isdigit() or not getattr(multiprocessing.process.current_process(),
                                            "_inheriting", False):
         return
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     try:
         import ctypes
-        import signal
 
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PDEATHSIG
     except (OSError, AttributeError):
