@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 from zmpgait.evolve.config import EvolveConfig, config_from_dict
 from zmpgait.gait.io import _GROUP_TYPES, _TOP_KEYS, dump_gait, gait_from_dict
 from zmpgait.gait.params import ParameterError
-from zmpgait.tomlio import dumps
 
 SETTINGS = settings(max_examples=150, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -86,4 +85,4 @@ def test_any_config_document_is_accepted_and_round_trips_or_refused(doc):
         return
     again = config_from_dict(tomllib.loads(cfg.to_toml()))
     assert _same(again, cfg)
-    assert tomllib.loads(dumps(cfg.to_dict())) is not None
+    assert again.to_toml() == cfg.to_toml()  # the writer is a fixed point

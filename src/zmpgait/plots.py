@@ -380,6 +380,14 @@ def plot_calibration(data: dict, path: str | Path) -> Path:
     return path
 
 
+def _strip(ax, x: float, values, colour: str, spread: float, bar: float, ms: float) -> None:
+    """One column of a strip plot at ``x``: every value a dot, the median a bar."""
+    v = np.asarray(values, float)
+    ax.plot(np.full(v.size, x) + np.linspace(-spread, spread, v.size), v, "o", color=colour,
+            ms=ms, alpha=0.8)
+    ax.hlines(np.median(v), x - bar, x + bar, color=colour, lw=2)
+
+
 def plot_weights(data: dict, path: str | Path) -> Path:
     """The weight study: per weighting, both genomes' best fitness per seed.
 
@@ -394,10 +402,7 @@ def plot_weights(data: dict, path: str | Path) -> Path:
     colours = {"zmp": "C0", "kinematic": "C1"}
     for a, r in zip(ax[0], rows, strict=True):
         for i, (genome, values) in enumerate(r["best_fitness"].items()):
-            v = np.asarray(values, float)
-            a.plot(np.full(v.size, i) + np.linspace(-0.08, 0.08, v.size), v, "o",
-                   color=colours.get(genome), ms=5, alpha=0.8)
-            a.hlines(np.median(v), i - 0.25, i + 0.25, color=colours.get(genome), lw=2)
+            _strip(a, i, values, colours.get(genome, f"C{i}"), spread=0.08, bar=0.25, ms=5)
         a.set_xticks([0, 1], list(r["best_fitness"]))
         a.set_xlim(-0.6, 1.6)
         v = r["verdict"]
@@ -427,10 +432,7 @@ def plot_start(data: dict, path: str | Path) -> Path:
         t = np.asarray(v["t"])
         a.plot(t, v["median"], color=f"C{i}", lw=1.6, label=name)
         a.fill_between(t, v["q25"], v["q75"], color=f"C{i}", alpha=0.2, lw=0)
-        e = np.asarray(v["heading_at_ramp_end_deg"])
-        b.plot(np.full(e.size, i) + np.linspace(-0.15, 0.15, e.size), e, "o", color=f"C{i}",
-               ms=4, alpha=0.75)
-        b.hlines(np.median(e), i - 0.3, i + 0.3, color=f"C{i}", lw=2)
+        _strip(b, i, v["heading_at_ramp_end_deg"], f"C{i}", spread=0.15, bar=0.3, ms=4)
     if variants:
         r0, r1 = next(iter(variants.values()))["ramp"]
         a.axvspan(r0, r1, color="0.9", zorder=0, label="ramp")

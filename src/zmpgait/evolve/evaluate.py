@@ -118,7 +118,6 @@ class SimulatorEvaluator:
 
 
 _WORKER: dict[str, object] = {}
-PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 WORKER_RETRIES = 2
 """Fresh worker pools a generation may use after a worker dies, before the run stops."""
 
@@ -129,22 +128,13 @@ class WorkerError(ChildProcessError):
 
 
 def _die_with_parent(parent: int) -> None:
-    """Make this worker end when ``parent`` does, by any signal.
+    """Make this worker end when ``parent`` does.
 
-    On Linux the kernel sends SIGKILL when the parent dies
-    (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and as a fallback, a watchdog
-    thread polls the parent's PID every 0.2 s. Either way a parent that died
-    before this worker got here (while it was importing) is noticed at once.
+    The kernel's part (``PR_SET_PDEATHSIG``) and SIGINT's being ignored were
+    set on the worker's first import of zmpgait (:mod:`zmpgait`); here, as the
+    portable fallback, a watchdog thread polls the parent's PID every 0.2 s,
+    and a parent already gone ends the worker at once.
     """
-    import signal
-
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
     if os.getppid() != parent:
         os._exit(0)
 
@@ -158,10 +148,7 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _worker_init(parent: int, trial: TrialConfig, metrics: MetricsConfig) -> None:
-    import signal
-
     _die_with_parent(parent)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     _WORKER["sim"] = Simulator(nthread=0)
     _WORKER["trial"], _WORKER["metrics"] = trial, metrics
 

@@ -565,8 +565,7 @@ def format_topspeed(r: dict[str, Any]) -> str:
 
 
 CENSORED = {"step_bound": "stable at the step bound: the top is higher",
-            "no_stable_step": "no step tried was stable: the top is lower",
-            "no_limits": "no limits on this robot"}
+            "no_stable_step": "no step tried was stable: the top is lower"}
 
 
 def format_band(band: dict[str, Any], num: Any) -> list[str]:
@@ -589,8 +588,6 @@ def format_band(band: dict[str, Any], num: Any) -> list[str]:
         hi = v["bracket_mm"][1]
         lim = v.get("limits", {})
         note = CENSORED.get(v["censored"] or "", "")
-        if v["censored"] == "no_limits":
-            note += f" ({lim.get('error')})"
         if not note:
             note = (f"unstable at {hi:.1f} mm" if hi is not None else "")
             if not v["resolved"]:

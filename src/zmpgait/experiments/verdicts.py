@@ -74,13 +74,12 @@ def learning_claim(learning: dict[str, Any], weights: dict[str, Any] | None = No
 
     rows = []
     if weights is not None:
-        rows = [(r["weighting"], r["verdict"], r["best_fitness"]) for r in weights["weightings"]]
-    default = None
+        rows = [(r["weighting"], r["verdict"]) for r in weights["weightings"]]
     g = learning["genomes"]
     z = [r["best_fitness"] for r in g["zmp"]["runs"]]
     k = [r["best_fitness"] for r in g["kinematic"]["runs"]]
     default = verdict(z, k)
-    by_name = {name: v["winner"] for name, v, _ in rows} or {"default": default["winner"]}
+    by_name = {name: v["winner"] for name, v in rows} or {"default": default["winner"]}
     winners = set(by_name.values())
     lo, hi = default["interval"]
     ours = (f"ZMP − kinematic best fitness, median over {len(z)} seeds: "
