@@ -10,7 +10,8 @@ import pytest
 
 from zmpgait.calibration import CALIBRATED
 from zmpgait.errors import ParameterError
-from zmpgait.evolution.evaluate import Evaluation, evaluate_gaits
+from zmpgait.evolution.evaluate import Evaluation, evaluate_gaits, make_evaluator
+from zmpgait.evolution.randomized import RandomizedEvaluator, aggregate
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import preset
 from zmpgait.metrics import MetricsConfig
@@ -18,10 +19,8 @@ from zmpgait.randomize import (
     CASING_PRIORITY,
     FLOOR_PRIORITY,
     RandomizationConfig,
-    RandomizedEvaluator,
     RandomizedSimulator,
     add_noise,
-    aggregate,
     draw,
     servo_range,
 )
@@ -186,6 +185,11 @@ def test_push_changes_the_trajectory(sim, gait):
     assert moved > 1e-3  # [m]
 
 
+def _robust(cfg: RandomizationConfig, backend: str = "serial", threads: int = 0):
+    """The robust-fitness evaluator over backend ``backend``."""
+    return RandomizedEvaluator(make_evaluator(backend, TRIAL, METRICS, threads, rand=cfg), cfg)
+
+
 def test_aggregate_mean_and_quantile_against_numpy():
     rng = np.random.default_rng(0)
     x = rng.normal(100, 30, size=7)
@@ -206,7 +210,7 @@ def test_aggregate_mean_and_quantile_against_numpy():
 def test_evaluator_aggregates_its_trials(gait):
     for cfg in (RandomizationConfig(trials=3), RandomizationConfig(trials=4, aggregate="quantile",
                                                                    quantile=0.3)):
-        ev = RandomizedEvaluator(TRIAL, METRICS, cfg, nthread=0)
+        ev = _robust(cfg)
         try:
             slow = dataclasses.replace(gait, name="other")
             seeds = [10, 20]
@@ -226,7 +230,7 @@ def test_evaluator_aggregates_its_trials(gait):
 
 
 def test_evaluator_counts_a_fall_as_the_worst():
-    ev = RandomizedEvaluator(TRIAL, METRICS, RandomizationConfig(trials=3), nthread=0)
+    ev = _robust(RandomizationConfig(trials=3))
     ok = Evaluation(10.0, True, "", {}, 100.0, {})
     fell = Evaluation(-math.inf, False, "fell at 1.2 s")
     e = ev.combine([ok, fell, ok])
@@ -234,11 +238,34 @@ def test_evaluator_counts_a_fall_as_the_worst():
     assert not e.valid and e.fitness == -math.inf
     assert "1 of 3" in e.reason and "fell" in e.reason
     assert e.metrics["trial_fitness"] == [10.0, None, 10.0]
-    q = RandomizedEvaluator(TRIAL, METRICS, RandomizationConfig(trials=3, aggregate="quantile",
-                                                                quantile=0.5), nthread=0)
+    q = _robust(RandomizationConfig(trials=3, aggregate="quantile", quantile=0.5))
     e = q.combine([ok, fell, ok])
     q.close()
     assert e.valid and e.fitness == 10.0 and e.metrics["invalid_trials"] == 1
+
+
+def test_every_backend_walks_the_same_randomised_robots_bit_for_bit(gait):
+    """The randomisation is drawn from the trial seed alone, in whichever process runs
+    the trial: serial, threaded and process backends give the same K fitnesses."""
+    cfg = RandomizationConfig(trials=2, servo_per_joint=True)
+    gaits = [gait, dataclasses.replace(gait, name="twin")]
+    seeds = [5, 6]
+    out = {}
+    for backend in ("serial", "threaded", "process"):
+        ev = _robust(cfg, backend, threads=2)
+        try:
+            out[backend] = [[(t.fitness, t.reason) for t in group]
+                            for group in ev.evaluate_trials(gaits, seeds)]
+        finally:
+            ev.close()
+    assert out["serial"] == out["threaded"] == out["process"]
+    flat = [f for group in out["serial"] for f, _ in group]
+    assert len(set(flat)) == 4 and all(np.isfinite(flat))  # four different robots
+    with RandomizedSimulator(cfg, nthread=0) as rsim:  # the same draws as the simulator's own
+        from zmpgait.evolution.objective import repeat_seeds
+
+        direct = evaluate_gaits(rsim, [gait, gait], repeat_seeds([5], 2), TRIAL, METRICS)
+    assert [e.fitness for e in direct] == [f for f, _ in out["serial"][0]]
 
 
 def test_robust_experiment_smoke(tmp_path):
@@ -259,3 +286,63 @@ def test_robust_experiment_smoke(tmp_path):
     assert "Mann-Whitney" in (tmp_path / "robust.md").read_text()
     with pytest.raises(ParameterError, match=r"robust\.budget = 3"):
         RobustConfig(population=4, budget=3)
+
+
+ROBUST_RUN = """
+[run]
+genome = "kinematic"
+seed = 2
+evaluator = "serial"
+[ga]
+population = 4
+generations = 1
+[trial]
+duration = 1.0
+settle = 0.2
+ramp = 0.4
+[randomize]
+trials = 2
+aggregate = "quantile"
+quantile = 0.5
+"""
+
+
+def test_robust_evolution_from_a_config_file(tmp_path):
+    import json
+
+    from zmpgait.evolution.config import EvolveConfig, config_from_dict, load_config
+    from zmpgait.evolution.run import Evolution
+    from zmpgait.tomlio import read_toml
+
+    (tmp_path / "robust.toml").write_text(ROBUST_RUN)
+    cfg = load_config(tmp_path / "robust.toml")
+    assert cfg.randomize == RandomizationConfig(trials=2, aggregate="quantile", quantile=0.5)
+    assert cfg.rollouts_per_individual == 2
+    (tmp_path / "again.toml").write_text(cfg.to_toml())
+    assert load_config(tmp_path / "again.toml") == cfg  # written and read back whole
+    assert EvolveConfig().randomize is None and "[randomize]" not in EvolveConfig().to_toml()
+    assert EvolveConfig().replace(**{"randomize.trials": 3}).randomize == RandomizationConfig(
+        trials=3)
+
+    runs = {}
+    for backend in ("serial", "process"):
+        c = cfg.replace(**{"run.evaluator": backend, "run.threads": 2})
+        summary = Evolution(c, tmp_path / backend).run()
+        assert summary["rollouts"] == 2 * summary["trials"]
+        runs[backend] = (tmp_path / backend / "individuals.jsonl").read_text()
+        assert "[randomize]" in (tmp_path / backend / "config.toml").read_text()
+        assert read_toml(tmp_path / backend / "config.toml", "config")["randomize"]["trials"] == 2
+    assert runs["serial"] == runs["process"]
+    rows = [json.loads(line) for line in runs["serial"].splitlines()]
+    walked = [r for r in rows if r["valid"]]
+    assert walked and all(r["metrics"]["randomized_trials"] == 2 for r in walked)
+    for r in walked:  # the quantile 0.5 of two trials is their mean
+        assert r["fitness"] == pytest.approx(np.mean(r["metrics"]["trial_fitness"]), rel=1e-12)
+
+    data = read_toml(tmp_path / "robust.toml", "config")
+    with pytest.raises(ParameterError, match=r"objective\.repeats = 3 must be"):
+        config_from_dict(dict(data, objective={"repeats": 3}))
+    with pytest.raises(ParameterError, match=r"randomize\.trials = 0"):
+        config_from_dict(dict(data, randomize={"trials": 0}))
+    with pytest.raises(ParameterError, match=r"unknown key randomize\.'spin'"):
+        config_from_dict(dict(data, randomize={"spin": 1.0}))

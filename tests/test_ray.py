@@ -100,6 +100,25 @@ def test_ray_gives_the_serial_fitnesses_bit_for_bit(local_ray, serial):
     assert ray.is_initialized()
 
 
+def test_ray_walks_the_serial_backends_randomised_robots(local_ray, serial):
+    """Domain randomisation on the actors: each trial's robot drawn from its seed, the
+    same K fitnesses as the serial backend's."""
+    from zmpgait.evolution.randomized import RandomizedEvaluator
+    from zmpgait.randomize import RandomizationConfig
+
+    rand = RandomizationConfig(trials=2)
+    gaits = serial["walking"][0][:3]
+    out = {}
+    for backend in ("serial", "ray"):
+        ev = RandomizedEvaluator(make_evaluator(backend, TRIAL, METRICS, rand=rand), rand)
+        try:
+            out[backend] = [_scores(group) for group in ev.evaluate_trials(gaits, [7, 8, 9])]
+        finally:
+            ev.close()
+    assert out["ray"] == out["serial"]
+    assert out["serial"][0][0] != out["serial"][0][1]  # two robots, two trials
+
+
 def test_an_actor_killed_mid_generation_loses_no_individual(local_ray, serial):
     gaits, ref = serial["walking"]
     assert all(_valid(ref)) and len(set(ref)) == len(ref)  # every individual tells apart

@@ -631,6 +631,16 @@ def experiment_robust(
         min=1, help="randomised trials K per robust individual")] = 4,
     test_trials: Annotated[int, typer.Option(
         min=2, help="unseen randomisations each gait is tested on")] = 40,
+    stick_trials: Annotated[int, typer.Option(
+        min=0, help="stick-field crossings each gait is tested on (0: none)")] = 20,
+    genome: Annotated[str, typer.Option(help="zmp (all genes) or kinematic")] = "zmp",
+    aggregate: Annotated[str, typer.Option(
+        help="mean or quantile of the K randomised fitnesses")] = "mean",
+    quantile: Annotated[float, typer.Option(help="q of --aggregate quantile")] = 0.25,
+    seed: Annotated[int, typer.Option(min=0, help="GA seed and trial streams")] = 0,
+    evaluator: Annotated[str, typer.Option(
+        help="the evolutions' backend: process, threaded, serial or ray")] = "process",
+    threads: Annotated[int, typer.Option(min=0, help="cores of the evolutions (0: all)")] = 0,
     smoke: Annotated[bool, typer.Option(help="tiny settings (a test, not a result)")] = False,
     json_out: JsonOut = False,
 ) -> None:
@@ -646,9 +656,12 @@ def experiment_robust(
         if smoke:
             r = robust_smoke(out)
         else:
-            r = run_robust(RobustConfig(budget=budget, population=population,
-                                        rand=RandomizationConfig(trials=trials),
-                                        test_trials=test_trials), out, progress=say)
+            rand = RandomizationConfig(trials=trials, aggregate=aggregate, quantile=quantile)
+            r = run_robust(RobustConfig(genome=genome, budget=budget, population=population,
+                                        rand=rand, test_trials=test_trials,
+                                        stick_trials=stick_trials, seed=seed,
+                                        evaluator=evaluator, threads=threads), out,
+                           progress=say)
     if json_out:
         _echo_json_file(out / "robust.json")
         return

@@ -32,12 +32,12 @@ A component whose range is 0 leaves the model untouched, so an all-zero
 config gives bit-identical trials to :class:`~zmpgait.sim.trial.Simulator`
 (tests/test_randomize.py).
 
-:class:`RandomizedEvaluator` is an evaluator (the GA's protocol) that walks
-each individual ``trials`` randomised trials and aggregates their fitness by
-the mean or a lower quantile; a trial that falls (or diverges, or cannot be
-planned) counts as the worst fitness, ``-inf``: the mean is then ``-inf`` (the
-individual invalid), a quantile ``q`` tolerates falls in fewer than about a
-share ``q`` of the randomisations (:func:`aggregate`).
+:class:`RandomizedSimulator` runs the randomised trials; every evaluator
+backend takes a :class:`RandomizationConfig` and runs its trials on one
+(:func:`zmpgait.evolution.evaluate.make_evaluator`), and
+:class:`zmpgait.evolution.randomized.RandomizedEvaluator` walks each
+individual ``trials`` randomised trials and aggregates their fitness (the
+robust fitness: ``[randomize]`` in an evolve config).
 """
 
 from __future__ import annotations
@@ -55,10 +55,6 @@ from numpy.typing import NDArray
 
 from zmpgait.calibration import CALIBRATED, Band
 from zmpgait.errors import ParameterError
-from zmpgait.evolution.evaluate import Evaluation, evaluate_gaits, plannable
-from zmpgait.evolution.objective import repeat_seeds
-from zmpgait.gait.params import GaitParams
-from zmpgait.metrics import MetricsConfig
 from zmpgait.robot.ers7 import JOINTS, RobotDescription, ServoModel
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Planner, Simulator, TrialConfig
@@ -329,95 +325,3 @@ class RandomizedSimulator(Simulator):
         return super().run(planners, cfg, seeds, post=noisy,
                            worlds=trial_worlds,  # type: ignore[arg-type]
                            last_qpos=last_qpos)
-
-
-def aggregate(fitness: Sequence[float], cfg: RandomizationConfig) -> float:
-    """The mean or the ``cfg.quantile`` quantile (NumPy's default, linear) of
-    ``fitness``; ``-inf`` entries (falls) are the worst values: the mean is then
-    ``-inf``, and a quantile whose interpolation touches one is ``-inf``."""
-    x = np.sort(np.asarray(fitness, float))
-    if x.size == 0:
-        return -math.inf
-    if cfg.aggregate == "mean":
-        return float(np.mean(x)) if np.all(np.isfinite(x)) else -math.inf
-    lo = math.floor((x.size - 1) * cfg.quantile)  # the lower neighbour of the interpolation
-    if not np.isfinite(x[lo]):
-        return -math.inf
-    return float(np.quantile(x, cfg.quantile))
-
-
-class RandomizedEvaluator:
-    """An evaluator (:class:`zmpgait.evolution.evaluate.Evaluator`) of the robust
-    fitness: each individual walks ``rand.trials`` randomised trials, seeded by
-    :func:`~zmpgait.evolution.objective.repeat_seeds` from its own seed, and
-    its fitness is :func:`aggregate` of theirs.
-
-    A fallen trial counts as ``-inf`` (see :func:`aggregate`): a robust
-    objective must rank a gait that falls on some robots below one that never
-    does, whatever its speed elsewhere; ``mean`` makes any fall fatal (as
-    :class:`~zmpgait.evolution.objective.ObjectiveEvaluator` does), a low
-    quantile tolerates rare falls and scores the rest by their bad tail.
-
-    Args:
-        trial: the trial (its seed is replaced trial by trial).
-        metrics: how traces are measured.
-        rand: what is randomised, K and the aggregation.
-        nthread: rollout threads (0: the calling thread; None: all cores).
-        world: the world (default carpet; a stick field is allowed).
-    """
-
-    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, rand: RandomizationConfig,
-                 nthread: int | None = 0, world: World | None = None,
-                 robot: RobotDescription | None = None) -> None:
-        self.trial, self.metrics, self.rand = trial, metrics, rand
-        self.sim = RandomizedSimulator(rand, robot=robot, world=world, nthread=nthread)
-        self.trials_run = 0
-
-    def evaluate_trials(self, gaits: Sequence[GaitParams],
-                        seeds: Sequence[int]) -> list[list[Evaluation]]:
-        """Every individual's K trial evaluations, unaggregated."""
-        k = self.rand.trials
-        many = [g for g in gaits for _ in range(k)]
-        out = evaluate_gaits(self.sim, many, repeat_seeds(seeds, k), self.trial, self.metrics)
-        self.trials_run += len(many)
-        return [out[i * k:(i + 1) * k] for i in range(len(gaits))]
-
-    def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
-        return [self.combine(group) for group in self.evaluate_trials(gaits, seeds)]
-
-    def plannable(self, gaits: Sequence[GaitParams]) -> list[str]:
-        # The controls are planned for the nominal robot: randomisation does not change them.
-        return [plannable(g, self.sim.robot, self.trial) for g in gaits]
-
-    def combine(self, group: list[Evaluation]) -> Evaluation:
-        """One individual's evaluation from its K trials."""
-        n = len(group)
-        fitness = aggregate([e.fitness if e.valid else -math.inf for e in group], self.rand)
-        ok = [e for e in group if e.valid]
-        falls = n - len(ok)
-        metrics: dict[str, Any] = {"randomized_trials": n, "invalid_trials": falls,
-                                   "trial_fitness": [e.fitness if e.valid else None
-                                                     for e in group]}
-        speed = math.nan
-        terms: dict = {}
-        if ok:
-            speed = float(np.mean([e.speed_mm_s for e in ok]))
-            for key in ("accel_change", "frame_loss", "direction_deviation", "path_speed_mm_s"):
-                vals = [e.metrics.get(key) for e in ok]
-                if all(isinstance(v, int | float) for v in vals):
-                    metrics[key] = float(np.mean(vals))
-            metrics["speed_mm_s"] = speed
-            metrics["speed_std_mm_s"] = float(np.std([e.speed_mm_s for e in ok]))
-            terms = {name: dict(t, value=float(np.mean([e.terms[name]["value"] for e in ok])),
-                                contribution=float(np.mean([e.terms[name]["contribution"]
-                                                            for e in ok])))
-                     for name, t in ok[0].terms.items()}
-        if math.isfinite(fitness):
-            return Evaluation(fitness, True, "", terms, speed, metrics)
-        first = next((e.reason for e in group if not e.valid), "")
-        return Evaluation(-math.inf, False,
-                          f"{falls} of {n} randomised trials invalid ({first})", terms, speed,
-                          metrics)
-
-    def close(self) -> None:
-        self.sim.close()

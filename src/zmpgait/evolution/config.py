@@ -9,6 +9,9 @@
     [optimizer] kind (ga, cmaes, policy-gradient), trials, cmaes_*, pg_* (see
                :class:`~zmpgait.evolution.optimizers.OptimizerConfig`); written to
                ``config.toml`` only where it is not the default (the GA's)
+    [randomize] the robust fitness: trials (K), aggregate, quantile and the
+               randomisation ranges (see :class:`~zmpgait.randomize.RandomizationConfig`);
+               only in a robust run's config (no table: plain trials)
 
 A missing key takes its default; an unknown table or key, or a bad value, is
 refused with a message naming ``table.key``.
@@ -28,6 +31,7 @@ from zmpgait.evolution.objective import ObjectiveConfig
 from zmpgait.evolution.optimizers import OptimizerConfig
 from zmpgait.gait.params import ParameterError
 from zmpgait.metrics import FitnessWeights, MetricsConfig
+from zmpgait.randomize import RandomizationConfig
 from zmpgait.sim.trial import TrialConfig
 from zmpgait.tomlio import dumps, read_toml
 
@@ -128,6 +132,27 @@ class EvolveConfig:
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
     """The GA by default; the table is left out of :meth:`to_toml` then, so that a
     GA run's ``config.toml`` is what it was before there were other optimisers."""
+    randomize: RandomizationConfig | None = None
+    """The robust fitness (``[randomize]``): each individual walks ``trials``
+    randomised trials, their fitnesses aggregated
+    (:class:`~zmpgait.evolution.randomized.RandomizedEvaluator`); None: one plain
+    trial per individual (no ``[randomize]`` table)."""
+
+    def __post_init__(self) -> None:
+        r = self.randomize
+        if r is not None and not isinstance(r, RandomizationConfig):
+            raise ParameterError(f"randomize = {r!r} must be a RandomizationConfig or None")
+        if r is not None and not self.objective.plain:
+            raise ParameterError(
+                f"[randomize] makes each individual {r.trials} randomised trials scored by "
+                f"the fitness; objective.kind = {self.objective.kind!r} and "
+                f"objective.repeats = {self.objective.repeats} must be 'fitness' and 1 "
+                "with it (set randomize.trials for more trials)")
+
+    @property
+    def rollouts_per_individual(self) -> int:
+        """Simulated trials behind one individual's score (K, repeats or 1)."""
+        return self.randomize.trials if self.randomize is not None else self.objective.repeats
 
     def to_dict(self) -> dict[str, Any]:
         m = dataclasses.asdict(self.metrics)
@@ -138,6 +163,8 @@ class EvolveConfig:
              "optimizer": dataclasses.asdict(self.optimizer)}
         if not self.run.address:  # written only for a Ray cluster: other runs' files as before
             del d["run"]["address"]
+        if self.randomize is not None:
+            d["randomize"] = dataclasses.asdict(self.randomize)
         return d
 
     def to_toml(self) -> str:
@@ -160,8 +187,11 @@ class EvolveConfig:
             if not dot:
                 raise ParameterError(f"{key!r}: name a field as table.field, e.g. "
                                      "'ga.population'")
+            if table in _OPTIONAL_TABLES:
+                data.setdefault(table, {})
             if table not in data:
-                raise ParameterError(f"unknown table [{table}]; allowed: {', '.join(data)}")
+                raise ParameterError(f"unknown table [{table}]; allowed: "
+                                     f"{', '.join([*data, *_OPTIONAL_TABLES])}")
             data[table][name] = value
         return config_from_dict(data)
 
@@ -178,6 +208,8 @@ class EvolveConfig:
 _TABLES = {"run": RunConfig, "ga": GAConfig, "trial": TrialConfig, "metrics": MetricsConfig,
            "weights": FitnessWeights, "objective": ObjectiveConfig,
            "optimizer": OptimizerConfig}
+_OPTIONAL_TABLES = {"randomize": RandomizationConfig}
+"""Tables whose absence means the feature is off (the field is None)."""
 
 
 def _check_type(table: str, key: str, default: Any, v: Any) -> None:
@@ -231,12 +263,15 @@ def _build(table: str, cls: type, values: Any) -> Any:
 def config_from_dict(data: dict[str, Any]) -> EvolveConfig:
     """Strictly build an :class:`EvolveConfig` from nested tables."""
     for table in data:
-        if table not in _TABLES:
-            raise ParameterError(f"unknown table [{table}]; allowed: {', '.join(_TABLES)}")
+        if table not in _TABLES and table not in _OPTIONAL_TABLES:
+            raise ParameterError(f"unknown table [{table}]; allowed: "
+                                 f"{', '.join([*_TABLES, *_OPTIONAL_TABLES])}")
     parts = {t: _build(t, cls, data.get(t, {})) for t, cls in _TABLES.items()}
+    parts |= {t: _build(t, cls, data[t]) for t, cls in _OPTIONAL_TABLES.items() if t in data}
     metrics = dataclasses.replace(parts["metrics"], weights=parts["weights"])
     return EvolveConfig(run=parts["run"], ga=parts["ga"], trial=parts["trial"], metrics=metrics,
-                        objective=parts["objective"], optimizer=parts["optimizer"])
+                        objective=parts["objective"], optimizer=parts["optimizer"],
+                        randomize=parts.get("randomize"))
 
 
 def load_config(path: str | Path) -> EvolveConfig:

@@ -33,6 +33,7 @@ from typing import Protocol
 from zmpgait.errors import ParameterError, ZmpgaitError
 from zmpgait.gait.params import GaitParams
 from zmpgait.metrics import MetricsConfig, measure
+from zmpgait.randomize import RandomizationConfig, RandomizedSimulator
 from zmpgait.robot.ers7 import RobotDescription
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure, trial_controls
@@ -110,12 +111,21 @@ class Evaluator(Protocol):
     def close(self) -> None: ...
 
 
+def trial_simulator(nthread: int, rand: RandomizationConfig | None = None) -> Simulator:
+    """The simulator of a backend: plain, or randomising every trial from its seed
+    (:class:`~zmpgait.randomize.RandomizedSimulator`) when ``rand`` is given."""
+    if rand is None:
+        return Simulator(nthread=nthread)
+    return RandomizedSimulator(rand, nthread=nthread)
+
+
 class SimulatorEvaluator:
     """The ``serial`` (nthread 0) and ``threaded`` (nthread > 1) backends."""
 
-    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, nthread: int) -> None:
+    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, nthread: int,
+                 rand: RandomizationConfig | None = None) -> None:
         self.trial, self.metrics = trial, metrics
-        self.sim = Simulator(nthread=nthread)
+        self.sim = trial_simulator(nthread, rand)
 
     def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
         return evaluate_gaits(self.sim, gaits, seeds, self.trial, self.metrics)
@@ -157,9 +167,10 @@ def _die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _worker_init(parent: int, trial: TrialConfig, metrics: MetricsConfig) -> None:
+def _worker_init(parent: int, trial: TrialConfig, metrics: MetricsConfig,
+                 rand: RandomizationConfig | None) -> None:
     _die_with_parent(parent)
-    _WORKER["sim"] = Simulator(nthread=0)
+    _WORKER["sim"] = trial_simulator(0, rand)
     _WORKER["trial"], _WORKER["metrics"] = trial, metrics
 
 
@@ -183,9 +194,10 @@ class ProcessEvaluator:
     uninterrupted run.
     """
 
-    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, workers: int) -> None:
+    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, workers: int,
+                 rand: RandomizationConfig | None = None) -> None:
         self.workers = max(1, workers)
-        self.trial, self.metrics = trial, metrics
+        self.trial, self.metrics, self.rand = trial, metrics, rand
         self.restarts = 0
         self.pool = self._new_pool()
 
@@ -195,7 +207,7 @@ class ProcessEvaluator:
         os.environ[PARENT_ENV] = str(os.getpid())  # the workers inherit it (zmpgait/__init__)
         pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
                                    initializer=_worker_init,
-                                   initargs=(os.getpid(), self.trial, self.metrics))
+                                   initargs=(os.getpid(), self.trial, self.metrics, self.rand))
         for _ in range(self.workers):  # start them now: they import while the GA draws
             pool.submit(os.getpid)
         return pool
@@ -243,16 +255,18 @@ class ProcessEvaluator:
 
 
 def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
-                   threads: int = 0, address: str = "") -> Evaluator:
+                   threads: int = 0, address: str = "",
+                   rand: RandomizationConfig | None = None) -> Evaluator:
     """Backend ``name`` using ``threads`` cores (0: all; for ``ray``, every CPU of
-    the cluster at ``address``, "" = a local one)."""
+    the cluster at ``address``, "" = a local one); with ``rand``, every trial it
+    runs is randomised from its seed (the same robot on every backend)."""
     n = threads or os.cpu_count() or 1
     if name == "serial":
-        return SimulatorEvaluator(trial, metrics, nthread=0)
+        return SimulatorEvaluator(trial, metrics, nthread=0, rand=rand)
     if name == "threaded":
-        return SimulatorEvaluator(trial, metrics, nthread=n)
+        return SimulatorEvaluator(trial, metrics, nthread=n, rand=rand)
     if name == "process":
-        return ProcessEvaluator(trial, metrics, workers=n)
+        return ProcessEvaluator(trial, metrics, workers=n, rand=rand)
     if name == "ray":
         import importlib.util
 
@@ -261,5 +275,5 @@ def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
                                  "installed: pip install 'zmpgait[ray]'")
         from zmpgait.evolution.ray_backend import RayEvaluator
 
-        return RayEvaluator(trial, metrics, workers=threads, address=address)
+        return RayEvaluator(trial, metrics, workers=threads, address=address, rand=rand)
     raise ParameterError(f"run.evaluator = {name!r} is unknown; allowed: {', '.join(EVALUATORS)}")

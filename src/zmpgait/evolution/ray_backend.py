@@ -43,10 +43,12 @@ from zmpgait.evolution.evaluate import (
     WorkerError,
     evaluate_gaits,
     plannable,
+    trial_simulator,
 )
 from zmpgait.gait.params import GaitParams
 from zmpgait.metrics import MetricsConfig
-from zmpgait.sim.trial import Simulator, TrialConfig
+from zmpgait.randomize import RandomizationConfig
+from zmpgait.sim.trial import TrialConfig
 
 CHUNKS_PER_ACTOR = 2
 """Chunks a population is cut into per actor: load balance against per-call cost."""
@@ -94,10 +96,12 @@ def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
 
 @ray.remote(num_cpus=1, max_restarts=0)
 class SimActor:
-    """One Ray worker: a single-threaded Simulator, built once."""
+    """One Ray worker: a single-threaded Simulator (randomising its trials when
+    ``rand`` is given), built once."""
 
-    def __init__(self, trial: TrialConfig, metrics: MetricsConfig) -> None:
-        self.sim = Simulator(nthread=0)
+    def __init__(self, trial: TrialConfig, metrics: MetricsConfig,
+                 rand: RandomizationConfig | None = None) -> None:
+        self.sim = trial_simulator(0, rand)
         self.trial, self.metrics = trial, metrics
 
     def pid(self) -> int:
@@ -120,8 +124,8 @@ class RayEvaluator:
     cluster) on the cluster at ``address``."""
 
     def __init__(self, trial: TrialConfig, metrics: MetricsConfig, workers: int = 0,
-                 address: str = "") -> None:
-        self.trial, self.metrics = trial, metrics
+                 address: str = "", rand: RandomizationConfig | None = None) -> None:
+        self.trial, self.metrics, self.rand = trial, metrics, rand
         self.restarts = 0  # actors created again after one died
         self.started = not ray.is_initialized()
         """Whether this evaluator connected this process to Ray (close() disconnects)."""
@@ -139,7 +143,7 @@ class RayEvaluator:
     def _start(self, k: int) -> None:
         """(Re)create the actor of slot ``k``; it takes work once its ping is back."""
         self.actors[k] = SimActor.options(scheduling_strategy="SPREAD").remote(
-            self.trial, self.metrics)
+            self.trial, self.metrics, self.rand)
         self._starting[self.actors[k].pid.remote()] = k
 
     def _lost(self, k: int) -> None:

@@ -53,6 +53,7 @@ from zmpgait.evolution.ga import ElitistGA
 from zmpgait.evolution.genome import Genome
 from zmpgait.evolution.objective import ObjectiveEvaluator
 from zmpgait.evolution.optimizers import Optimizer, OptimizerConfig, make_optimizer
+from zmpgait.evolution.randomized import RandomizedEvaluator
 from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
@@ -529,13 +530,16 @@ class Evolution:
         t_setup = time.perf_counter()
         try:
             evaluator = make_evaluator(cfg.run.evaluator, cfg.trial, cfg.metrics,
-                                       cfg.run.threads, address=cfg.run.address)
+                                       cfg.run.threads, address=cfg.run.address,
+                                       rand=cfg.randomize)
         except BaseException:  # no evaluator (a Ray cluster out of reach): nothing ran
             if self._fresh:
                 self._undo_create()
             self.lock.release()
             raise
-        if not cfg.objective.plain:
+        if cfg.randomize is not None:
+            evaluator = RandomizedEvaluator(evaluator, cfg.randomize)
+        elif not cfg.objective.plain:
             evaluator = ObjectiveEvaluator(evaluator, cfg.objective)
         self.phase_s["setup"] += time.perf_counter() - t_setup
         self._evaluator = evaluator
@@ -653,6 +657,7 @@ class Evolution:
             "seed_fitness": (self.seed_eval or {}).get("fitness"),
             "seed_speed_mm_s": (self.seed_eval or {}).get("speed_mm_s"),
             "trials": self.trials, "generations": self.ga.generation,
+            "rollouts": self.trials * self.cfg.rollouts_per_individual,
             "screened": self.ga.screened, "drawn": self.ga.drawn,
             "screened_share": self.ga.screened_share,
             "invalid_trials": self._invalid_trials(),

@@ -6,7 +6,8 @@ feasibility screen as ``zmpgait evolve``):
 
 - *plain*: one nominal trial per individual, the paper's fitness;
 - *robust*: ``rand.trials`` randomised trials per individual
-  (:class:`zmpgait.randomize.RandomizedEvaluator`), their mean or quantile.
+  (:class:`zmpgait.evolution.randomized.RandomizedEvaluator`), their mean or
+  quantile.
 
 The robust run spends its budget first; the plain run then gets as many
 trials (it stops before the generation that would exceed them), so with K
@@ -35,15 +36,23 @@ from typing import Any
 import numpy as np
 
 from zmpgait.errors import ParameterError
-from zmpgait.evolution.evaluate import Evaluation, evaluate_gaits, plannable
+from zmpgait.evolution.evaluate import (
+    EVALUATORS,
+    Evaluation,
+    evaluate_gaits,
+    make_evaluator,
+    plannable,
+)
 from zmpgait.evolution.ga import ElitistGA, GAConfig
 from zmpgait.evolution.genome import Genome
+from zmpgait.evolution.randomized import RandomizedEvaluator
 from zmpgait.experiments.terrain import TerrainConfig, cross_field
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
 from zmpgait.jsonio import write_json
 from zmpgait.metrics import MetricsConfig
-from zmpgait.randomize import RandomizationConfig, RandomizedEvaluator, RandomizedSimulator
+from zmpgait.randomize import RandomizationConfig, RandomizedSimulator
+from zmpgait.robot.ers7 import ers7
 from zmpgait.sim.trial import Simulator, TrialConfig
 from zmpgait.terrain import StickField
 from zmpgait.world import World
@@ -69,7 +78,10 @@ class RobustConfig:
         stick_trials: stick-field crossings per gait (0: none).
         sticks: the stick field.
         seed: GA seed and seed of every trial stream.
-        nthread: rollout threads (None: all cores).
+        nthread: rollout threads of the tests (None: all cores).
+        evaluator: the evolutions' backend (:data:`~zmpgait.evolution.evaluate.EVALUATORS`;
+            every one gives the same fitnesses).
+        threads: the evolutions' cores (0: all).
     """
 
     genome: str = "zmp"
@@ -87,8 +99,17 @@ class RobustConfig:
     sticks: StickField = dataclasses.field(default_factory=StickField)
     seed: int = 0
     nthread: int | None = None
+    evaluator: str = "process"
+    threads: int = 0
 
     def __post_init__(self) -> None:
+        if self.evaluator not in EVALUATORS:
+            raise ParameterError(f"robust.evaluator = {self.evaluator!r}; allowed: "
+                                 + ", ".join(EVALUATORS))
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or not (
+                0 <= self.threads <= 256):
+            raise ParameterError(f"robust.threads = {self.threads!r}; allowed: an integer "
+                                 "in [0, 256]")
         for name, lo, hi in (("population", 2, 10_000), ("budget", 1, 10**8),
                              ("test_trials", 2, 100_000), ("stick_trials", 0, 100_000),
                              ("seed", 0, 2**32 - 1)):
@@ -123,7 +144,7 @@ def evolve(evaluator: Any, genome: Genome, cfg: RobustConfig, budget: int,
     ``budget`` trials (``per_individual`` trials each); the initial population
     always completes. Returns the best genes and gait, and the trial count."""
     ga_cfg = GAConfig(population=cfg.population, generations=100_000)
-    robot = evaluator.sim.robot
+    robot = ers7()
     ga = ElitistGA(ga_cfg, genome.low, genome.high, genome.encode(genome.seed),
                    uniform_init=genome.is_zmp_gene(),
                    rng=np.random.default_rng(np.random.SeedSequence([cfg.seed, 0])),
@@ -214,15 +235,15 @@ def run_robust(cfg: RobustConfig, out: str | Path,
     wall: dict[str, float] = {}
 
     t0 = time.perf_counter()
-    robust_ev = RandomizedEvaluator(cfg.trial, cfg.metrics, cfg.rand, nthread=cfg.nthread)
+    robust_ev = RandomizedEvaluator(make_evaluator(cfg.evaluator, cfg.trial, cfg.metrics,
+                                                   cfg.threads, rand=cfg.rand), cfg.rand)
     try:
         robust = evolve(robust_ev, genome, cfg, cfg.budget, k, say, "robust")
     finally:
         robust_ev.close()
     wall["evolve_robust"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    plain_ev = RandomizedEvaluator(cfg.trial, cfg.metrics, RandomizationConfig.zero(),
-                                   nthread=cfg.nthread)  # bit-identical to the plain trial
+    plain_ev = make_evaluator(cfg.evaluator, cfg.trial, cfg.metrics, cfg.threads)
     try:
         plain = evolve(plain_ev, genome, cfg, robust["trials"], 1, say, "plain")
     finally:
@@ -345,7 +366,8 @@ def smoke_config() -> RobustConfig:
         genome="kinematic", population=4, budget=16,
         rand=RandomizationConfig(trials=2), trial=TrialConfig(duration=1.0, settle=0.2, ramp=0.4),
         metrics=MetricsConfig(cop_support=False, skip=0.1), test_trials=4, stick_trials=2,
-        sticks=StickField(start=200.0, extent=200.0, max_sticks=8), nthread=0)
+        sticks=StickField(start=200.0, extent=200.0, max_sticks=8), nthread=0,
+        evaluator="serial")
 
 
 def robust_smoke(out: str | Path) -> dict[str, Any]:
