@@ -299,6 +299,38 @@ def test_the_comparison_writes_its_files_and_resumes(tmp_path):
     assert res.exit_code == 2 and "optimizers.budget = 2" in res.output
 
 
+def test_both_genomes_in_one_comparison(tmp_path):
+    from zmpgait.experiments.optimizers import trials_to_reach
+
+    assert trials_to_reach([None, 1.0, 3.0, 2.0], 3.0) == 3
+    assert trials_to_reach([None, 1.0], 3.0) is None
+    base = EvolveConfig().replace(**{k: v for k, v in TINY.items()
+                                     if not k.startswith("ga.")})
+    cfg = OptimizersConfig(budget=7, seeds=(0, 1), population=4, optimizers=("ga", "cmaes"),
+                           evolve=base, genomes=("zmp", "kinematic"))
+    out = tmp_path / "both"
+    d = run_optimizers(cfg, out)
+    assert set(d["genomes"]) == {"zmp", "kinematic"}
+    for genome in ("zmp", "kinematic"):
+        sub = json.loads((out / genome / "optimizers.json").read_text())
+        assert sub["genome"] == genome and (out / genome / "ga-seed1" / "summary.json").is_file()
+        conf = (out / genome / "cmaes-seed0" / "config.toml").read_text()
+        assert f'genome = "{genome}"' in conf
+        assert d["genomes"][genome]["optimizers"] == sub["optimizers"]
+        ga = sub["ga_median_best"]
+        for kind, o in sub["optimizers"].items():
+            for r, reach in zip(o["runs"], o["trials_to_ga_median"]["per_seed"], strict=True):
+                s = [v for v in r["stable_curve"] if v is not None]
+                assert len(r["stable_curve"]) == 7 and s == sorted(s), kind
+                assert reach == trials_to_reach(r["curve"], ga)
+        assert sub["optimizers"]["ga"]["trials_to_ga_median"]["reached"] >= 1
+    md = (out / "optimizers.md").read_text()
+    assert "zmp genome" in md and "kinematic genome" in md and md.count("| cmaes |") == 2
+    assert (out / "optimizers.png").stat().st_size > 1000
+    with pytest.raises(ParameterError, match=r"optimizers\.genomes = \['zmp', 'legs'\]"):
+        OptimizersConfig(genomes=("zmp", "legs"))
+
+
 def test_a_run_whose_optimizer_was_changed_is_refused_naming_it(tmp_path):
     from zmpgait.evolution.run import RunFolderError
 

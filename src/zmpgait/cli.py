@@ -386,6 +386,9 @@ def experiment_optimizers(
     optimizers: Annotated[str | None, typer.Option(
         "--optimizers", help="comma list of ga, cmaes, policy-gradient  [default: all]")]
     = None,
+    genomes: Annotated[str | None, typer.Option(
+        "--genomes", help="comma list of zmp, kinematic: one comparison each, in "
+                          "OUT/GENOME  [default: the config's genome, in OUT]")] = None,
     config: Annotated[Path | None, typer.Option(
         help="evolution config TOML for everything else (trial, weights, [optimizer] "
              "settings)  [default: the built-in config]", dir_okay=False)] = None,
@@ -402,7 +405,9 @@ def experiment_optimizers(
         kinds = tuple(_csv([optimizers], "--optimizers")) if optimizers else OPTIMIZERS
         run_optimizers(OptimizersConfig(budget=budget, seeds=tuple(range(seeds)),
                                         population=population, optimizers=kinds,
-                                        evolve=base), out, force=force)
+                                        evolve=base,
+                                        genomes=tuple(_csv([genomes], "--genomes"))
+                                        if genomes else ()), out, force=force)
     if json_out:
         _echo_json_file(out / "optimizers.json")
         return

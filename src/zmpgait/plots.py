@@ -498,36 +498,50 @@ def plot_topspeed_band(band: dict, path: str | Path) -> Path:
 
 
 def plot_optimizers(data: dict, path: str | Path) -> Path:
-    """The optimiser comparison: best fitness so far against trials, the median
-    over seeds as a line and the range over seeds shaded, one colour per optimiser.
+    """The optimiser comparison: best fitness so far (top) and best stable speed so
+    far (bottom) against trials, the median over seeds as a line and the range
+    over seeds shaded, one colour per optimiser; one column per genome.
 
     Args:
         data: ``optimizers.json`` of :func:`zmpgait.experiments.optimizers.run_optimizers`
-            (per optimiser, ``runs`` with a ``curve``: best fitness so far per trial).
+            (per optimiser, ``runs`` with a ``curve`` and a ``stable_curve``: the best
+            fitness and best stable speed so far per trial), or of several genomes
+            (``genomes``: genome -> such data).
         path: PNG to write.
     """
     import warnings
 
     path = Path(path)
-    fig, ax = plt.subplots(figsize=(8.5, 5), constrained_layout=True)
-    for i, (kind, d) in enumerate(data["optimizers"].items()):
-        curves = [r["curve"] for r in d["runs"] if r["curve"]]
-        if not curves:
-            continue
-        n = min(len(c) for c in curves)
-        v = np.array([[np.nan if x is None else x for x in c[:n]] for c in curves], float)
-        t = np.arange(1, n + 1)
-        colour = f"C{i}"
-        with warnings.catch_warnings():  # a trial where no seed has a valid one yet
-            warnings.simplefilter("ignore", RuntimeWarning)
-            ax.plot(t, np.nanmedian(v, axis=0), "-", color=colour, lw=1.8,
-                    label=f"{kind} (median of {len(curves)} seeds)")
-            ax.fill_between(t, np.nanmin(v, axis=0), np.nanmax(v, axis=0), color=colour,
-                            alpha=0.18, lw=0)
-    ax.set_xlabel("trials")
-    ax.set_ylabel("best fitness so far  v − δ − σ − μ")
-    ax.set_title(f"optimisers on {data['budget']} trials each; shaded: range over seeds")
-    ax.legend(loc="lower right", fontsize=8)
+    columns = data["genomes"] if "genomes" in data else {data.get("genome", ""): data}
+    fig, axes = plt.subplots(2, len(columns), figsize=(4.6 * len(columns) + 1.5, 7.5),
+                             constrained_layout=True, sharex="col", squeeze=False)
+    for c, (genome, d_genome) in enumerate(columns.items()):
+        for row, key in enumerate(("curve", "stable_curve")):
+            ax = axes[row, c]
+            for i, (kind, d) in enumerate(d_genome["optimizers"].items()):
+                curves = [r.get(key) for r in d["runs"] if r.get(key)]
+                if not curves:
+                    continue
+                n = min(len(x) for x in curves)
+                v = np.array([[np.nan if x is None else x for x in cv[:n]] for cv in curves],
+                             float)
+                t = np.arange(1, n + 1)
+                colour = f"C{i}"
+                with warnings.catch_warnings():  # a trial where no seed has a valid one yet
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    ax.plot(t, np.nanmedian(v, axis=0), "-", color=colour, lw=1.8,
+                            label=f"{kind} (median of {len(curves)} seeds)")
+                    ax.fill_between(t, np.nanmin(v, axis=0), np.nanmax(v, axis=0),
+                                    color=colour, alpha=0.18, lw=0)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(f"{genome} genome" if genome else "best fitness so far")
+                ax.set_ylabel("best fitness so far  v − δ − σ − μ")
+                ax.legend(loc="lower right", fontsize=8)
+            else:
+                ax.set_xlabel("trials")
+                ax.set_ylabel("best stable speed so far [mm/s]")
+    fig.suptitle(f"optimisers on {data['budget']} trials each; shaded: range over seeds")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -10,14 +10,21 @@ the GA of population M gets the fewest generations G whose nominal trials
 on its first ``budget`` trials (from ``individuals.jsonl``): the best fitness
 among them, the speed of that best gait, and the best stable speed (the
 fastest individual that walked the whole trial without falling, becoming
-unstable or being cut short).
+unstable or being cut short), and the trials each run took to reach the
+GA's median best.
 
 Data: ``optimizers.json`` (per optimiser and seed: best fitness, speeds, the
-best-so-far curve over trials; the rank tests), ``optimizers.md`` (the table:
-median [min, max] over seeds; Kruskal-Wallis across optimisers and two-sided
-Mann-Whitney of each against the GA, ``scipy.stats``; with three seeds a
-pair cannot reach p < 0.1) and ``optimizers.png`` (best fitness against
-trials: median and range over seeds, one line per optimiser).
+best-so-far curves of fitness and stable speed over trials; the rank tests),
+``optimizers.md`` (the table: median [min, max] over seeds; Kruskal-Wallis
+across optimisers and two-sided Mann-Whitney of each against the GA,
+``scipy.stats``; with three seeds a pair cannot reach p < 0.1) and
+``optimizers.png`` (best fitness and best stable speed against trials: median
+and range over seeds, one line per optimiser).
+
+With ``genomes`` (``--genomes zmp,kinematic``) each genome's runs and files
+are in a folder of its name (``zmp/ga-seed0``, ...), and the experiment
+folder's ``optimizers.json`` / ``.md`` / ``.png`` hold them all (one column of
+panels per genome).
 """
 
 from __future__ import annotations
@@ -48,6 +55,8 @@ class OptimizersConfig:
         optimizers: which of :data:`~zmpgait.evolution.optimizers.OPTIMIZERS`.
         evolve: everything else of the runs (genome, trial, weights, and the
             ``[optimizer]`` settings of CMA-ES and policy gradient).
+        genomes: several genomes, each in its own folder (empty: ``evolve``'s
+            genome, its runs in the experiment folder itself).
     """
 
     budget: int = 420
@@ -55,6 +64,7 @@ class OptimizersConfig:
     population: int = 24
     optimizers: tuple[str, ...] = OPTIMIZERS
     evolve: EvolveConfig = dataclasses.field(default_factory=EvolveConfig)
+    genomes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if isinstance(self.budget, bool) or not isinstance(self.budget, int) or not (
@@ -67,6 +77,17 @@ class OptimizersConfig:
         if unknown or not self.optimizers:
             raise ParameterError(f"optimizers.optimizers names {unknown[:1] or '[]'}; "
                                  f"allowed: {', '.join(OPTIMIZERS)}")
+        from zmpgait.evolution.genome import GENOME_PRESETS
+
+        bad = [g for g in self.genomes if g not in GENOME_PRESETS]
+        if bad or len(set(self.genomes)) < len(self.genomes):
+            raise ParameterError(f"optimizers.genomes = {list(self.genomes)!r}; allowed: "
+                                 f"each of {', '.join(GENOME_PRESETS)} at most once")
+
+    def for_genome(self, genome: str) -> OptimizersConfig:
+        """The comparison of one genome."""
+        return dataclasses.replace(self, genomes=(),
+                                   evolve=self.evolve.replace(**{"run.genome": genome}))
 
     def run_config(self, kind: str, seed: int) -> EvolveConfig:
         """The config of one run."""
@@ -88,12 +109,18 @@ def run_optimizers(cfg: OptimizersConfig, out: str | Path, force: bool = False
     """Run every optimiser for every seed, then gather, test and plot.
 
     A run folder that already holds the same config is resumed (a finished one
-    is only re-summarised); ``force`` starts every run over.
+    is only re-summarised); ``force`` starts every run over. With
+    ``cfg.genomes``, one comparison per genome in ``out/GENOME``, then the
+    experiment's files over all of them.
     """
     from zmpgait.progress import bar
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if cfg.genomes:
+        for genome in cfg.genomes:
+            run_optimizers(cfg.for_genome(genome), out / genome, force)
+        return gather_genomes(out, cfg)
     runs = [(k, s) for k in cfg.optimizers for s in cfg.seeds]
     with bar(len(runs) * cfg.budget, f"optimizers ({out.name})", unit="trial") as pbar:
         for i, (kind, seed) in enumerate(runs):
@@ -113,6 +140,7 @@ def run_record(folder: Path, budget: int) -> dict[str, Any]:
     """One run's numbers over its first ``budget`` trials (``individuals.jsonl``)."""
     best, best_speed, stable = -math.inf, None, None
     curve: list[float | None] = []
+    stable_curve: list[float | None] = []
     with open(folder / "individuals.jsonl") as f:
         for line in f:
             r = json.loads(line)
@@ -125,6 +153,7 @@ def run_record(folder: Path, budget: int) -> dict[str, Any]:
                 if s is not None and (stable is None or s > stable):
                     stable = s
             curve.append(best if math.isfinite(best) else None)
+            stable_curve.append(stable)
     summary = json.loads((folder / "summary.json").read_text())
     return {"folder": folder.name, "best_fitness": best if math.isfinite(best) else None,
             "best_speed_mm_s": best_speed, "best_stable_speed_mm_s": stable,
@@ -132,7 +161,15 @@ def run_record(folder: Path, budget: int) -> dict[str, Any]:
             "generations": summary["generations"],
             "screened_share": summary.get("screened_share", 0.0),
             "invalid_trials": summary.get("invalid_trials", {}),
-            "wall_s": summary["wall_s"], "curve": curve}
+            "wall_s": summary["wall_s"], "curve": curve, "stable_curve": stable_curve}
+
+
+def trials_to_reach(curve: list[float | None], target: float) -> int | None:
+    """Trials a run took until its best so far reached ``target`` (None: never)."""
+    for i, v in enumerate(curve):
+        if v is not None and v >= target:
+            return i + 1
+    return None
 
 
 def rank_tests(best: dict[str, list[float]], reference: str = "ga") -> dict[str, Any]:
@@ -167,7 +204,8 @@ def gather(out: str | Path, cfg: OptimizersConfig) -> dict[str, Any]:
     from zmpgait.plots import plot_optimizers
 
     out = Path(out)
-    data: dict[str, Any] = {"budget": cfg.budget, "seeds": list(cfg.seeds),
+    data: dict[str, Any] = {"genome": cfg.evolve.run.genome,
+                            "budget": cfg.budget, "seeds": list(cfg.seeds),
                             "population": cfg.population,
                             "ga_generations": cfg.run_config("ga", cfg.seeds[0]).ga.generations,
                             "optimizer_settings": dataclasses.asdict(cfg.evolve.optimizer),
@@ -182,6 +220,15 @@ def gather(out: str | Path, cfg: OptimizersConfig) -> dict[str, Any]:
                       "min": float(v.min()) if v.size else None,
                       "max": float(v.max()) if v.size else None}
         data["optimizers"][kind] = d
+    ga = data["optimizers"].get("ga", {}).get("best_fitness", {}).get("median")
+    data["ga_median_best"] = ga
+    for d in data["optimizers"].values():  # how soon each run is as good as the GA's median
+        reach = [None if ga is None else trials_to_reach(r["curve"], ga) for r in d["runs"]]
+        got = np.array([t for t in reach if t is not None], float)
+        d["trials_to_ga_median"] = {"per_seed": reach, "reached": int(got.size),
+                                    "median": float(np.median(got)) if got.size else None,
+                                    "min": float(got.min()) if got.size else None,
+                                    "max": float(got.max()) if got.size else None}
     data["tests"] = rank_tests({k: [r["best_fitness"] for r in d["runs"]]
                                 for k, d in data["optimizers"].items()})
     write_json(out / "optimizers.json", data)
@@ -200,17 +247,48 @@ def format_optimizers(data: dict[str, Any]) -> str:
     def p(v: float) -> str:
         return "n/a" if v is None or not math.isfinite(v) else f"{v:.3f}"
 
+    def reach(d: dict[str, Any]) -> str:
+        r = d.get("trials_to_ga_median")
+        if r is None or data.get("ga_median_best") is None:
+            return "n/a"
+        n = len(r["per_seed"])
+        if not r["reached"]:
+            return f"0/{n}"
+        return f"{r['reached']}/{n}: {rng(r, '.0f')}"
+
     t = data["tests"]
-    lines = ["## Optimisers on equal trial budgets", "",
+    genome = data.get("genome")
+    lines = ["## Optimisers on equal trial budgets"
+             + (f": {genome} genome" if genome else ""), "",
              f"{data['budget']} trials per run (the GA: population {data['population']}, "
              f"{data['ga_generations']} generations), seeds {data['seeds']}; median "
-             "[min, max] over the seeds of each run's best within the budget.", "",
+             "[min, max] over the seeds of each run's best within the budget; trials to "
+             "the GA's median best: the seeds that reached it, and their trials.", "",
              "| optimiser | best fitness | speed of the best [mm/s] | best stable speed "
-             "[mm/s] | Mann-Whitney p vs GA |", "|---|---|---|---|---|"]
+             "[mm/s] | trials to the GA's median best | Mann-Whitney p vs GA |",
+             "|---|---|---|---|---|---|"]
     for kind, d in data["optimizers"].items():
         vs = "—" if kind == t["mannwhitney_vs"] else p(t["mannwhitney_p"].get(kind))
         lines.append(f"| {kind} | {rng(d['best_fitness'])} | {rng(d['best_speed_mm_s'])} | "
-                     f"{rng(d['best_stable_speed_mm_s'])} | {vs} |")
+                     f"{rng(d['best_stable_speed_mm_s'])} | {reach(d)} | {vs} |")
     lines += ["", f"Kruskal-Wallis across the optimisers: p = {p(t['kruskal_p'])} "
               "(rank tests on the best fitness per seed; n/a: too few seeds or all equal)."]
     return "\n".join(lines) + "\n"
+
+
+def gather_genomes(out: str | Path, cfg: OptimizersConfig) -> dict[str, Any]:
+    """The experiment's files over every genome's comparison (``out/GENOME``)."""
+    from zmpgait.plots import plot_optimizers
+
+    out = Path(out)
+    data: dict[str, Any] = {"budget": cfg.budget, "seeds": list(cfg.seeds),
+                            "population": cfg.population, "genomes": {}}
+    for genome in cfg.genomes:
+        d = json.loads((out / genome / "optimizers.json").read_text())
+        d.pop("provenance", None)
+        data["genomes"][genome] = d
+    write_json(out / "optimizers.json", data)
+    (out / "optimizers.md").write_text(
+        "\n".join(format_optimizers(d) for d in data["genomes"].values()))
+    plot_optimizers(data, out / "optimizers.png")
+    return data
