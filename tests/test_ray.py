@@ -220,3 +220,21 @@ def test_two_nodes_give_the_same_fitnesses(_ray_module, serial):
         assert not ray.is_initialized()
     finally:
         cluster.shutdown()
+
+
+def test_node_scaling_bench_spreads_the_actors_over_the_nodes(_ray_module):
+    """zmpgait bench --evolve --evaluator ray --nodes 2, at a tiny size (a fresh local
+    cluster per size; after the two-node test, which also replaces the module's Ray)."""
+    from zmpgait.bench_ray import format_node_scaling, run_node_scaling
+
+    r = run_node_scaling(nodes=2, threads=2, duration=1.0, repeats=1, trials=4)
+    assert [row["nodes"] for row in r.rows] == [1, 2] and r.cpus_per_node == 1
+    assert [row["actors_per_node"] for row in r.rows] == [[1], [1, 1]]
+    assert r.rows[0]["vs_one_node"] == 1.0
+    for row in r.rows:
+        assert row["ray_trials_per_s"] > 0 and row["process_trials_per_s"] > 0
+        assert row["efficiency"] == pytest.approx(row["vs_one_node"] / row["nodes"])
+    assert "vs 1 node" in format_node_scaling(r)
+    assert not ray.is_initialized()
+    with pytest.raises(ParameterError, match=r"--nodes 0"):
+        run_node_scaling(nodes=0)

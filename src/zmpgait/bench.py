@@ -35,6 +35,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from zmpgait.errors import ParameterError
 from zmpgait.gait.kinematic import KinematicTrot
 from zmpgait.gait.presets import trot
 from zmpgait.metrics import MetricsConfig, measure
@@ -246,6 +247,19 @@ class EvolveBenchResult:
                     f"vs_{self.baseline}": self.vs_baseline} if self.baseline else {})}
 
 
+def bench_population(trials: int) -> tuple[list, list[int]]:
+    """The benchmark's population: ``trials`` ZMP trots with perturbed postures
+    (all of which walk), and their trial seeds."""
+    from zmpgait.evolution.genome import Genome
+    from zmpgait.gait.presets import zmp_trot
+
+    genome = Genome.preset("zmp", zmp_trot(), free=["posture.fore_y", "posture.hind_y"])
+    rng = np.random.default_rng(0)
+    x0 = genome.encode(genome.seed)
+    gaits = [genome.decode(x0 + rng.uniform(-1.0, 1.0, x0.size)) for _ in range(trials)]
+    return gaits, list(range(trials))
+
+
 def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | None = None,
                      trials: int | None = None, evaluator: str | None = None) -> EvolveBenchResult:
     """Time one GA population's evaluation against the bare loop, side by side.
@@ -263,22 +277,15 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
     """
     import threading
 
-    import numpy as np
-
     from zmpgait.evolution.config import EvolveConfig
     from zmpgait.evolution.evaluate import make_evaluator
-    from zmpgait.evolution.genome import Genome
     from zmpgait.gait.presets import zmp_trot
     from zmpgait.gait.zmp import ZmpTrot
 
     threads = threads or os.cpu_count() or 1
     trials = trials or 16 * threads
     cfg = TrialConfig(duration=duration)
-    genome = Genome.preset("zmp", zmp_trot(), free=["posture.fore_y", "posture.hind_y"])
-    rng = np.random.default_rng(0)
-    x0 = genome.encode(genome.seed)
-    gaits = [genome.decode(x0 + rng.uniform(-1.0, 1.0, x0.size)) for _ in range(trials)]
-    seeds = list(range(trials))
+    gaits, seeds = bench_population(trials)
     name = evaluator or EvolveConfig().run.evaluator
     baseline = "process" if name == "ray" else ""
     evaluators = {name: make_evaluator(name, cfg, EvolveConfig().metrics, threads)}
@@ -312,7 +319,9 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
         out = evaluators[which].evaluate(gaits, seeds)
         wall = time.perf_counter() - t0
         if not all(e.valid for e in out):
-            raise RuntimeError("benchmark gaits must all walk")
+            bad = next(e for e in out if not e.valid)
+            raise ParameterError(f"--duration {duration:g}: the benchmark's gaits do not all "
+                                 f"walk in trials this short ({bad.reason}); give at least 1 s")
         return trials / wall, trials * steps / wall
 
     try:

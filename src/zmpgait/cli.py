@@ -8,6 +8,7 @@ work, and turns a user mistake into a one-line error (exit code 2).
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -761,6 +762,9 @@ def bench(
     main_job: Annotated[bool, typer.Option(
         "--main-job", help="time the phases of the main job (make evolve: evolution, plot, "
         "video) in fresh processes; --repeats runs (use 3)")] = False,
+    nodes: Annotated[int | None, typer.Option(
+        help="with --evolve --evaluator ray: local Ray clusters of 1..N nodes (threads/N "
+             "CPUs each), each beside the process evaluator")] = None,
 ) -> None:
     """Time a bare mj_step loop, one trial, and a batch of trials, side by side.
 
@@ -778,6 +782,19 @@ def bench(
         return
     from zmpgait import bench as b
 
+    if nodes is not None:
+        from zmpgait.bench_ray import format_node_scaling, run_node_scaling
+
+        with user_errors():
+            if not evolve_bench or evaluator != "ray":
+                raise ParameterError(f"--nodes {nodes} is for --evolve --evaluator ray")
+            if importlib.util.find_spec("ray") is None:
+                raise ParameterError("--nodes needs the ray package, which is not installed: "
+                                     "pip install 'zmpgait[ray]'")
+            ns = run_node_scaling(nodes=nodes, threads=threads, duration=duration,
+                                  repeats=repeats)
+        typer.echo(strict_json(ns.as_dict()) if json_out else format_node_scaling(ns))
+        return
     with user_errors():
         if evolve_bench:
             r = b.run_evolve_bench(duration=duration, repeats=repeats, threads=threads,
