@@ -288,6 +288,35 @@ def test_robust_experiment_smoke(tmp_path):
         RobustConfig(population=4, budget=3)
 
 
+def test_robust_experiment_over_seeds(tmp_path):
+    import json
+
+    from zmpgait.experiments.robust import run_robust_seeds, smoke_config
+
+    cfg = smoke_config()
+    r = run_robust_seeds(cfg, (0, 1), tmp_path)
+    assert [row["seed"] for row in r["per_seed"]] == [0, 1]
+    for row in r["per_seed"]:
+        one = json.loads((tmp_path / f"seed{row['seed']}" / "robust.json").read_text())
+        assert one["config"]["seed"] == row["seed"]
+        per = [-math.inf if v is None else v
+               for v in one["test"]["robust"]["randomized"]["per_trial"]]
+        assert row["robust"]["median_fitness"] == float(np.median(per))
+    diff = [row["robust"]["median_fitness"] - row["plain"]["median_fitness"]
+            for row in r["per_seed"]]
+    assert r["across_seeds"]["robust_better_seeds"] == sum(d > 0 for d in diff)
+    p = r["across_seeds"]["wilcoxon"]["p"]
+    assert p is None or 0.0 <= p <= 1.0
+    md = (tmp_path / "robust_seeds.md").read_text()
+    assert "Wilcoxon" in md and md.count("\n| 1 |") == 1
+    before = (tmp_path / "seed0" / "robust.json").stat().st_mtime_ns
+    again = run_robust_seeds(cfg, (0, 1), tmp_path)  # the seed folders are reused
+    assert (tmp_path / "seed0" / "robust.json").stat().st_mtime_ns == before
+    assert again["per_seed"] == r["per_seed"]
+    with pytest.raises(ParameterError, match=r"robust seeds \[0, 0\]"):
+        run_robust_seeds(cfg, (0, 0), tmp_path)
+
+
 ROBUST_RUN = """
 [run]
 genome = "kinematic"

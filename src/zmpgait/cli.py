@@ -644,6 +644,9 @@ def experiment_robust(
         help="mean or quantile of the K randomised fitnesses")] = "mean",
     quantile: Annotated[float, typer.Option(help="q of --aggregate quantile")] = 0.25,
     seed: Annotated[int, typer.Option(min=0, help="GA seed and trial streams")] = 0,
+    seeds: Annotated[int, typer.Option(
+        min=1, help="GA seeds SEED..SEED+N-1, one pair each in OUT/seedN, compared across "
+                    "seeds")] = 1,
     evaluator: Annotated[str, typer.Option(
         help="the evolutions' backend: process, threaded, serial or ray")] = "process",
     threads: Annotated[int, typer.Option(min=0, help="cores of the evolutions (0: all)")] = 0,
@@ -652,7 +655,7 @@ def experiment_robust(
 ) -> None:
     """Robust fitness: a gait evolved on domain-randomised trials against the plain one,
     tested on unseen randomisations and on sticks (docs/robust.md)."""
-    from zmpgait.experiments.robust import RobustConfig, format_robust, robust_smoke, run_robust
+    from zmpgait.experiments import robust as rb
     from zmpgait.randomize import RandomizationConfig
 
     def say(line: str) -> None:
@@ -660,18 +663,28 @@ def experiment_robust(
 
     with user_errors():
         if smoke:
-            r = robust_smoke(out)
+            r = rb.robust_smoke(out)
         else:
             rand = RandomizationConfig(trials=trials, aggregate=aggregate, quantile=quantile)
-            r = run_robust(RobustConfig(genome=genome, budget=budget, population=population,
-                                        rand=rand, test_trials=test_trials,
-                                        stick_trials=stick_trials, seed=seed,
-                                        evaluator=evaluator, threads=threads), out,
-                           progress=say)
+            cfg = rb.RobustConfig(genome=genome, budget=budget, population=population,
+                                  rand=rand, test_trials=test_trials,
+                                  stick_trials=stick_trials, seed=seed,
+                                  evaluator=evaluator, threads=threads)
+            if seeds > 1:
+                r = rb.run_robust_seeds(cfg, tuple(range(seed, seed + seeds)), out,
+                                        progress=say)
+                if json_out:
+                    _echo_json_file(out / "robust_seeds.json")
+                    return
+                typer.echo(rb.format_robust_seeds(r))
+                typer.echo(f"wrote {out}/robust_seeds.json, robust_seeds.md and "
+                           f"{out}/seed*/robust.json")
+                return
+            r = rb.run_robust(cfg, out, progress=say)
     if json_out:
         _echo_json_file(out / "robust.json")
         return
-    typer.echo(format_robust(r))
+    typer.echo(rb.format_robust(r))
     typer.echo(f"wrote {out}/robust.json, robust.md")
 
 

@@ -253,6 +253,7 @@ def run_robust(cfg: RobustConfig, out: str | Path,
 
     t0 = time.perf_counter()
     test_seeds = _seeds(cfg.seed, TEST_STREAM, 0, cfg.test_trials)
+    nominal_seeds = _seeds(cfg.seed, TEST_STREAM, 0, 3)  # the first three test seeds
     results: dict[str, Any] = {}
     with (RandomizedSimulator(dataclasses.replace(cfg.rand, trials=1),
                               nthread=cfg.nthread) as rsim,
@@ -261,7 +262,7 @@ def run_robust(cfg: RobustConfig, out: str | Path,
             results[name] = {
                 "randomized": _summary(evaluate_gaits(rsim, [g] * cfg.test_trials, test_seeds,
                                                       cfg.trial, cfg.metrics)),
-                "nominal": _summary(evaluate_gaits(flat, [g] * 3, test_seeds[:3], cfg.trial,
+                "nominal": _summary(evaluate_gaits(flat, [g] * 3, nominal_seeds, cfg.trial,
                                                    cfg.metrics))}
             say(f"test {name}: median fitness "
                 f"{results[name]['randomized']['fitness']['median']}")
@@ -373,3 +374,104 @@ def smoke_config() -> RobustConfig:
 def robust_smoke(out: str | Path) -> dict[str, Any]:
     """:func:`run_robust` at :func:`smoke_config`."""
     return run_robust(smoke_config(), out)
+
+
+def run_robust_seeds(cfg: RobustConfig, seeds: tuple[int, ...], out: str | Path,
+                     progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """:func:`run_robust` once per GA seed (``out/seedN``), then the comparison across
+    seeds: ``robust_seeds.json`` and ``robust_seeds.md``.
+
+    Per seed, the two gaits' median fitness on that seed's unseen robots and their
+    falls and full stick crossings; across seeds, the Wilcoxon signed-rank test
+    (SciPy, two-sided) of the paired medians (robust against plain, the pair of one
+    seed), the sign count, and the Mann-Whitney test of every test trial pooled.
+    A seed folder that already holds ``robust.json`` of the same config is reused.
+    """
+    import json
+
+    from scipy.stats import wilcoxon
+
+    say = progress or (lambda _m: None)
+    if not seeds or len(set(seeds)) < len(seeds):
+        raise ParameterError(f"robust seeds {list(seeds)!r}: at least one, each once")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    per_seed: list[dict[str, Any]] = []
+    pooled: dict[str, list[float]] = {"plain": [], "robust": []}
+    for s in seeds:
+        c = dataclasses.replace(cfg, seed=s)
+        folder = out / f"seed{s}"
+        done = folder / "robust.json"
+        r = None
+        if done.is_file():
+            try:
+                old = json.loads(done.read_text())
+                r = old if old.get("config") == json.loads(json.dumps(c.as_dict())) else None
+            except (OSError, ValueError):
+                r = None
+        if r is None:
+            say(f"seed {s}")
+            r = run_robust(c, folder, progress=progress)
+        row: dict[str, Any] = {"seed": s}
+        for name in ("plain", "robust"):
+            t = r["test"][name]
+            per = [-math.inf if v is None else v for v in t["randomized"]["per_trial"]]
+            pooled[name] += per
+            row[name] = {"median_fitness": float(np.median(per)),
+                         "falls": t["randomized"]["invalid"],
+                         "trials": t["randomized"]["trials"],
+                         "nominal_fitness": t["nominal"]["fitness"]["median"],
+                         "median_speed_mm_s": t["randomized"]["speed_mm_s"]["median"],
+                         "sticks_full": t.get("sticks", {}).get("full"),
+                         "stick_trials": t.get("sticks", {}).get("trials")}
+        row["robust_wins_paired"] = r["comparison"]["paired_robust_wins"]
+        row["mannwhitney_p"] = r["comparison"]["randomized_fitness_mwu"]["p"]
+        per_seed.append(row)
+    diff = np.array([r["robust"]["median_fitness"] - r["plain"]["median_fitness"]
+                     for r in per_seed])
+    finite = diff[np.isfinite(diff)]
+    wil: dict[str, Any] = {"statistic": None, "p": None}
+    if finite.size >= 2 and np.any(finite != 0):
+        w = wilcoxon(finite, alternative="two-sided")
+        wil = {"statistic": float(w.statistic), "p": float(w.pvalue)}
+    result = {"config": cfg.as_dict() | {"seed": None}, "seeds": list(seeds),
+              "per_seed": per_seed,
+              "across_seeds": {"median_difference": float(np.median(diff)),
+                               "robust_better_seeds": int(np.sum(diff > 0)),
+                               "wilcoxon": wil,
+                               "pooled_mannwhitney": _mwu(np.array(pooled["robust"]),
+                                                          np.array(pooled["plain"]))}}
+    write_json(out / "robust_seeds.json", result, indent=1)
+    (out / "robust_seeds.md").write_text(format_robust_seeds(result))
+    return result
+
+
+def format_robust_seeds(result: dict[str, Any]) -> str:
+    """robust_seeds.md: the table of :func:`run_robust_seeds`'s result."""
+    c, a = result["config"], result["across_seeds"]
+    r = c["rand"]
+    lines = ["# Robust fitness against the plain one, over GA seeds", "",
+             f"Genome {c['genome']}, population {c['population']}, {c['budget']} trials per "
+             f"evolution, {c['trial']['duration']:g}-s trials; robust fitness: "
+             f"{r['aggregate']}" + (f" (q = {r['quantile']:g})" if r["aggregate"] == "quantile"
+                                    else "")
+             + f" over K = {r['trials']} randomised trials; each pair tested on "
+             f"{c['test_trials']} unseen robots of its seed and {c['stick_trials']} stick-field "
+             "crossings.", "",
+             "| seed | plain: median test fitness | falls | robust: median test fitness | falls "
+             "| robust better on robots | Mann-Whitney p | sticks full: plain, robust |",
+             "|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for row in result["per_seed"]:
+        p, q = row["plain"], row["robust"]
+        sticks = ("-" if p["sticks_full"] is None else
+                  f"{p['sticks_full']}/{p['stick_trials']}, {q['sticks_full']}/{q['stick_trials']}")
+        lines.append(f"| {row['seed']} | {_fmt(p['median_fitness'])} | {p['falls']}/{p['trials']}"
+                     f" | {_fmt(q['median_fitness'])} | {q['falls']}/{q['trials']} | "
+                     f"{row['robust_wins_paired']}/{p['trials']} | "
+                     f"{_fmt(row['mannwhitney_p'], '.3g')} | {sticks} |")
+    w, m = a["wilcoxon"], a["pooled_mannwhitney"]
+    lines += ["", f"Across the {len(result['seeds'])} seeds: robust better on "
+              f"{a['robust_better_seeds']}; median difference (robust − plain) "
+              f"{_fmt(a['median_difference'])}; Wilcoxon signed-rank p = {_fmt(w['p'], '.3g')}; "
+              f"every test trial pooled, Mann-Whitney p = {_fmt(m.get('p'), '.3g')}."]
+    return "\n".join(lines) + "\n"
