@@ -224,3 +224,57 @@ def test_rgb_array_render():
     if "NO-GL" in out.stdout:
         pytest.skip(f"no offscreen OpenGL ({gl['MUJOCO_GL']})")
     assert "OK" in out.stdout
+
+
+def _episode(env, seed, n=40):
+    obs, info = env.reset(seed=seed)
+    rows, rewards = [obs], []
+    for _ in range(n):
+        obs, reward, terminated, truncated, _ = env.step(np.zeros(12, dtype=np.float32))
+        rows.append(obs)
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    return np.array(rows), np.array(rewards), info
+
+
+def test_randomised_episodes_walk_the_trials_robots():
+    from zmpgait.randomize import RandomizationConfig, RandomizedSimulator
+
+    rand = RandomizationConfig(servo_per_joint=True)
+    env = ERS7WalkEnv(residual=True, max_seconds=1.0, randomize=rand)
+    plain = ERS7WalkEnv(residual=True, max_seconds=1.0)
+    zero = ERS7WalkEnv(residual=True, max_seconds=1.0, randomize=RandomizationConfig.zero())
+    try:
+        a_obs, a_rew, info = _episode(env, 3)
+        b_obs, b_rew, _ = _episode(env, 3)
+        assert np.array_equal(a_obs, b_obs) and np.array_equal(a_rew, b_rew)  # same seed
+        assert info["randomization"]["seed"] == 3
+        with RandomizedSimulator(rand, nthread=0) as rsim:  # the trial of seed 3's robot
+            want = rsim.randomized_model(3)
+        env.reset(seed=3)
+        for name in ("geom_friction", "body_mass", "body_ipos", "actuator_gainprm",
+                     "actuator_biasprm", "dof_damping"):
+            assert np.array_equal(getattr(env.model, name), getattr(want, name)), name
+        assert not np.array_equal(env.model.body_mass, env.nominal_model.body_mass)
+        env.reset(seed=4)
+        assert not np.array_equal(env.model.body_mass, want.body_mass)
+        c_obs, _, _ = _episode(env, 4)
+        assert not np.array_equal(c_obs[:5], a_obs[:5])
+        p_obs, p_rew, _ = _episode(plain, 3)  # all-zero ranges: the nominal episode exactly
+        z_obs, z_rew, _ = _episode(zero, 3)
+        assert np.array_equal(p_obs, z_obs) and np.array_equal(p_rew, z_rew)
+        assert not np.array_equal(p_obs, a_obs)
+    finally:
+        env.close()
+        plain.close()
+        zero.close()
+    with pytest.raises(ValueError, match="randomize = 3"):
+        ERS7WalkEnv(randomize=3)
+
+
+def test_check_env_with_domain_randomisation():
+    from zmpgait.randomize import RandomizationConfig
+
+    assert _check_env_messages(residual=True, max_seconds=1.0,
+                               randomize=RandomizationConfig()) == []

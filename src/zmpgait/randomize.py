@@ -192,6 +192,11 @@ def _rng(seed: int, stream: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), TAG, STREAMS[stream]]))
 
 
+def noise_rng(seed: int) -> np.random.Generator:
+    """The generator of the sensor noise of the trial (or episode) seeded ``seed``."""
+    return _rng(seed, "noise")
+
+
 def robot_bodies(model: mujoco.MjModel) -> NDArray[np.intp]:
     """Ids of the robot's bodies with mass (trunk, head, the legs' links)."""
     trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
@@ -252,7 +257,7 @@ def add_noise(trace: Trace, cfg: RandomizationConfig, seed: int) -> Trace:
     """``trace`` with the configured accelerometer and gyro noise (itself if none)."""
     if cfg.accel_noise == 0 and cfg.gyro_noise == 0:
         return trace
-    rng = _rng(seed, "noise")
+    rng = noise_rng(seed)
     n = trace.accel.shape
     accel = trace.accel + cfg.accel_noise * rng.normal(size=n)
     gyro = trace.gyro + cfg.gyro_noise * rng.normal(size=trace.gyro.shape)

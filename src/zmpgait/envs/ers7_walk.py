@@ -6,7 +6,8 @@ held for the frame's physics steps (``mj_step`` in a Python loop, 4 steps of
 (:mod:`zmpgait.sim.trial`). The start pose, its seeded perturbation, the
 sensors, the fall rule and the reward's terms are the trials' and the
 fitness's own (:mod:`zmpgait.metrics`), taken per frame; docs/gym.md has the
-tables.
+tables. With ``randomize``, every episode walks a robot and carpet drawn from
+its seed, as a randomised trial of that seed does (:mod:`zmpgait.randomize`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from zmpgait.gait.params import GaitParams
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import preset
 from zmpgait.metrics import FitnessWeights, MetricsConfig, fall_time
+from zmpgait.randomize import RandomizationConfig, apply, draw, noise_rng, robot_bodies
 from zmpgait.robot.ers7 import JOINTS, LEGS, RobotDescription, ers7
 from zmpgait.sim.trace import SensorLayout, Trace
 from zmpgait.sim.trial import TrialConfig, amplitude_envelope
@@ -112,6 +114,14 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             trailing gait cycle [mm] (a standing robot has no direction).
         metrics: fall rule and blur threshold (default :class:`MetricsConfig`).
         robot, world: the robot (default ERS-7) and world (default carpet).
+        randomize: domain randomisation per episode (None: the nominal robot):
+            reset draws the carpet and casing friction, link masses and CoMs,
+            servo constants and start push from the episode seed, the same draw
+            as a randomised trial of that seed
+            (:class:`~zmpgait.randomize.RandomizedSimulator`), and adds
+            accelerometer and gyro noise to every frame's readings (observation
+            and reward); ``info["randomization"]`` holds the draw. Its
+            ``trials`` and ``aggregate`` are not used here.
         render_mode: None or ``"rgb_array"``.
         width, height: rendered image size [px].
         camera: MJCF camera of renders (``track`` follows the robot).
@@ -126,6 +136,7 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                  weights: FitnessWeights | None = None, fall_penalty: float = 500.0,
                  min_travel_mm: float = 5.0, metrics: MetricsConfig | None = None,
                  robot: RobotDescription | None = None, world: World | None = None,
+                 randomize: RandomizationConfig | None = None,
                  render_mode: str | None = None, width: int = 640, height: int = 480,
                  camera: str = "track") -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -138,6 +149,8 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"fall_penalty = {fall_penalty} must be finite and >= 0")
         if not (math.isfinite(min_travel_mm) and min_travel_mm >= 0.0):
             raise ValueError(f"min_travel_mm = {min_travel_mm} must be finite and >= 0")
+        if randomize is not None and not isinstance(randomize, RandomizationConfig):
+            raise ValueError(f"randomize = {randomize!r} must be a RandomizationConfig or None")
         # Settle, ramp and the start perturbation are checked as a trial's are.
         self._start = TrialConfig(settle=settle, ramp=ramp, start_yaw_deg=start_yaw_deg,
                                   start_joint_deg=start_joint_deg)
@@ -155,6 +168,11 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._camera = camera
 
         self.model = build_model(self.robot, self.world)
+        self.nominal_model = self.model
+        """The robot's compiled model; with ``randomize``, each episode runs a copy."""
+        self.randomize = randomize
+        self._links = robot_bodies(self.model)
+        self._noise: np.random.Generator | None = None
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.frame = self.robot.motion_frame
@@ -233,7 +251,17 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         super().reset(seed=seed)
         episode_seed = (int(seed) if seed is not None
                         else int(self.np_random.integers(0, 2**32)))
-        if self._fresh_data:  # sleeping bodies keep their state in mjData
+        info: dict[str, Any] = {"episode_seed": episode_seed}
+        rand = self.randomize
+        drawn = None
+        if rand is not None:
+            drawn = draw(rand, episode_seed, len(self._links), self.nominal_model.nu)
+            self.model = apply(self.nominal_model, drawn, rand, self.robot.servo)
+            self.data = mujoco.MjData(self.model)
+            self._noise = (noise_rng(episode_seed)
+                           if rand.accel_noise > 0 or rand.gyro_noise > 0 else None)
+            info["randomization"] = drawn.as_dict()
+        elif self._fresh_data:  # sleeping bodies keep their state in mjData
             self.data = mujoco.MjData(self.model)
         m, d, cfg = self.model, self.data, self._start
         mujoco.mj_resetData(m, d)
@@ -251,6 +279,8 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         d.qpos[3:7] = quat
         d.qpos[self._qadr] = self.standing_targets + dq
         d.ctrl[:] = self.standing_targets
+        if drawn is not None and rand is not None and rand.push_speed > 0:
+            d.qvel[:2] += drawn.push  # free joint: world-frame linear velocity
         mujoco.mj_forward(m, d)
 
         self._k = 0
@@ -264,7 +294,8 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._head: deque[float] = deque(maxlen=self._n_cam)
         if self.render_mode == "rgb_array":
             self._ensure_renderer()
-        return self._obs(), {"episode_seed": episode_seed, "time": float(d.time)}
+        info["time"] = float(d.time)
+        return self._obs(), info
 
     def step(self, action: NDArray) -> tuple[NDArray[np.float32], float, bool, bool, dict]:
         if self._k is None:
@@ -287,6 +318,12 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         t = self._k * self.n_sub * m.opt.timestep
         # MuJoCo resets mjData when the simulation blows up; time then jumps back.
         raw = self._raw_obs()
+        head_gyro = self._read("head_gyro")
+        if self._noise is not None and self.randomize is not None:
+            r = self.randomize  # accelerometer, body gyro, head gyro: as a trace's noise
+            raw[-6:-3] += r.accel_noise * self._noise.normal(size=3)
+            raw[-3:] += r.gyro_noise * self._noise.normal(size=3)
+            head_gyro = head_gyro + r.gyro_noise * self._noise.normal(size=3)
         pos, quat = self._read("trunk_pos"), self._read("trunk_quat")
         diverged = (abs(d.time - t) > 0.5 * m.opt.timestep or not np.isfinite(raw).all()
                     or not np.isfinite(pos).all() or not np.isfinite(quat).all())
@@ -312,7 +349,7 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             sigma = (0.0 if self._accel is None
                      else math.dist(accel.tolist(), self._accel.tolist()) / self.frame)
             self._accel = accel
-            self._head.append(math.hypot(*self._read("head_gyro").tolist()))
+            self._head.append(math.hypot(*head_gyro.tolist()))
             blurred = sum(self._head) / len(self._head) > self.metrics.blur_threshold
             mu = 100.0 if blurred else 0.0
         w = self.weights
