@@ -181,3 +181,23 @@ def test_zmp_gait_file_errors_name_the_field(tmp_path):
     p.write_text("planner = 'spline'\n")
     res = runner.invoke(app, ["walk", "--gait", str(p)])
     assert res.exit_code == 2 and "planner = 'spline' is unknown" in res.output
+
+
+def test_every_evolving_experiment_takes_the_evaluator(tmp_path):
+    for cmd in (["experiment", "learning"], ["experiment", "weights"],
+                ["experiment", "optimizers"], ["experiment", "topspeed"],
+                ["experiment", "robust"]):
+        res = runner.invoke(app, [*cmd, "--evaluator", "gpu", "--out", str(tmp_path / "x")])
+        assert res.exit_code == 2, (cmd, res.output)
+        assert "evaluator = 'gpu'" in res.output and "ray" in res.output, cmd
+    res = runner.invoke(app, ["experiment", "topspeed", "--address", "10.0.0.1:6379",
+                              "--out", str(tmp_path / "ts")])
+    assert res.exit_code == 2 and "is for evaluator = 'ray'" in res.output
+    assert not (tmp_path / "x").exists() and not (tmp_path / "ts").exists()
+    res = runner.invoke(app, ["experiment", "learning", "--seeds", "1", "--population", "4",
+                              "--generations", "1", "--evaluator", "serial", "--out",
+                              str(tmp_path / "learn")])
+    assert res.exit_code == 0, res.output
+    for genome in ("zmp", "kinematic"):
+        conf = (tmp_path / "learn" / f"{genome}-seed0" / "config.toml").read_text()
+        assert 'evaluator = "serial"' in conf

@@ -12,7 +12,7 @@ import importlib.util
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -47,6 +47,11 @@ def _main(
 
 JsonOut = Annotated[bool, typer.Option(
     "--json", help="print the result as one JSON object instead of the summary")]
+EvaluatorOpt = Annotated[str | None, typer.Option(
+    help="the evolutions' backend: process, threaded, serial or ray (all give the same "
+         "fitnesses)  [default: process]")]
+AddressOpt = Annotated[str | None, typer.Option(
+    help="with --evaluator ray: the Ray cluster, HEAD:6379  [default: a local Ray]")]
 
 
 def _echo_json_file(path: Path) -> None:
@@ -359,6 +364,8 @@ def experiment_learning(
     population: Annotated[int, typer.Option(help="population size M")] = 24,
     generations: Annotated[int, typer.Option(help="generation limit")] = 25,
     force: Annotated[bool, typer.Option(help="start every run over")] = False,
+    evaluator: EvaluatorOpt = None,
+    address: AddressOpt = None,
     json_out: JsonOut = False,
 ) -> None:
     """Fig. 4: ZMP and kinematic genomes, same GA and budget, several seeds."""
@@ -366,7 +373,9 @@ def experiment_learning(
 
     with user_errors():
         d = run_learning(LearningConfig(seeds=tuple(range(seeds)), population=population,
-                                        generations=generations), out, force=force)
+                                        generations=generations,
+                                        evolve=_execution(evaluator, address)), out,
+                         force=force)
     if json_out:
         _echo_json_file(out / "learning.json")
         return
@@ -394,6 +403,8 @@ def experiment_optimizers(
         help="evolution config TOML for everything else (trial, weights, [optimizer] "
              "settings)  [default: the built-in config]", dir_okay=False)] = None,
     force: Annotated[bool, typer.Option(help="start every run over")] = False,
+    evaluator: EvaluatorOpt = None,
+    address: AddressOpt = None,
     json_out: JsonOut = False,
 ) -> None:
     """The GA, CMA-ES and policy gradient on equal trial budgets, several seeds."""
@@ -402,7 +413,8 @@ def experiment_optimizers(
     from zmpgait.experiments.optimizers import OptimizersConfig, run_optimizers
 
     with user_errors():
-        base = load_config(config) if config is not None else EvolveConfig()
+        base = _execution(evaluator, address,
+                          load_config(config) if config is not None else EvolveConfig())
         kinds = tuple(_csv([optimizers], "--optimizers")) if optimizers else OPTIMIZERS
         run_optimizers(OptimizersConfig(budget=budget, seeds=tuple(range(seeds)),
                                         population=population, optimizers=kinds,
@@ -429,6 +441,8 @@ def experiment_weights(
     learning: Annotated[Path | None, typer.Option(
         help="a learning experiment folder of the same scale: the weighting equal to its "
              "weights (sigma-1, the default) takes its runs")] = None,
+    evaluator: EvaluatorOpt = None,
+    address: AddressOpt = None,
     json_out: JsonOut = False,
 ) -> None:
     """Fig. 4 under several fitness weightings: which genome wins, with intervals."""
@@ -442,7 +456,8 @@ def experiment_weights(
     with user_errors():
         cfg = WeightStudyConfig(weightings=tuple(weightings or WEIGHTINGS),
                                 seeds=tuple(range(seeds)), population=population,
-                                generations=generations)
+                                generations=generations,
+                                evolve=_execution(evaluator, address))
         if learning is not None and not (learning / "learning.json").exists():
             raise ParameterError(f"--learning {learning}: no learning.json there; run "
                                  "zmpgait experiment learning --out it first")
@@ -506,6 +521,15 @@ def experiment_psd(
         typer.echo(f"band-power ratio {r['ratio']['of']} (x, y, z, magnitude): "
                    + ", ".join(f"{v:.2f}" for v in r["ratio"]["band_of_means"]))
     typer.echo(f"wrote {out}/psd.json, psd.npz, psd.png")
+
+
+def _execution(evaluator: str | None, address: str | None, base: Any = None) -> Any:
+    """``base`` (default: the built-in config) evaluated by ``--evaluator`` at
+    ``--address``, each checked as a config file's would be."""
+    from zmpgait.evolution.config import EvolveConfig
+
+    cfg = base if base is not None else EvolveConfig()
+    return cfg.with_overrides(evaluator=evaluator, address=address)
 
 
 def _csv(values: list[str] | None, option: str) -> list[str]:
@@ -599,6 +623,8 @@ def experiment_topspeed(
         "--band-only", help="only the band, on OUT's finished run (its topspeed.json: best "
         "gait, limits, trial settings); --from, --population, --generations, --repeats "
         "and --check-trials are then not used")] = False,
+    evaluator: EvaluatorOpt = None,
+    address: AddressOpt = None,
     json_out: JsonOut = False,
 ) -> None:
     """The fastest stable gait, against the paper's 455 mm/s."""
@@ -618,7 +644,9 @@ def experiment_topspeed(
             run_topspeed(gaits["zmp"], gaits["kinematic"],
                          TopSpeedConfig(population=population, generations=generations,
                                         repeats=repeats, check_trials=check_trials,
-                                        band=band, band_limits=band_limits), out,
+                                        band=band, band_limits=band_limits,
+                                        evaluator=evaluator or "process",
+                                        address=address or ""), out,
                          calibration, progress=say)
     if json_out:
         _echo_json_file(out / "topspeed.json")

@@ -92,6 +92,8 @@ class TopSpeedConfig:
         band_max_evals: most evaluations (``check_trials`` trials each) per
             robot of the search (10: the fit's top is bracketed and resolved in
             about 6, an edge whose top is a third of the fit's in about 10).
+        evaluator, address: the evolution's backend and, for ``ray``, its cluster
+            (the backends give the same fitnesses; :class:`~zmpgait.evolution.config.RunConfig`).
         band_limits: the σ and μ limits on every robot: ``"fit"``, the
             experiment's own (measured on the fit robot); ``"reference"``, the
             reference gait's, brought to ``reference_speed`` and walked on
@@ -114,8 +116,13 @@ class TopSpeedConfig:
     band_resolution: float = 0.02
     band_max_evals: int = 10
     band_limits: str = "reference"
+    evaluator: str = "process"
+    address: str = ""
 
     def __post_init__(self) -> None:
+        from zmpgait.evolution.config import RunConfig
+
+        RunConfig(evaluator=self.evaluator, address=self.address)  # checked before any work
         if isinstance(self.check_trials, bool) or self.check_trials < 1:
             raise ParameterError(f"topspeed.check_trials = {self.check_trials!r}; allowed: an "
                              "integer >= 1")
@@ -499,7 +506,8 @@ def run_topspeed(seed_gait: GaitParams, reference: GaitParams, cfg: TopSpeedConf
                                   max_frame_loss=ref["frame_loss_mean"]),
     ).with_overrides(genome=seed_gait.planner, seed_gait=str(seed_file.resolve()),
                      seed=cfg.seed, population=cfg.population, generations=cfg.generations,
-                     random_zmp_init=False, init_rounds=30)
+                     random_zmp_init=False, init_rounds=30, evaluator=cfg.evaluator,
+                     address=cfg.address or None)
     # The seed's own σ and μ on the trials the evolution gives its first
     # individual: where they are above the reference's, they are the limits.
     start = _first_evaluation(load_gait(seed_file), evolve, cfg)
