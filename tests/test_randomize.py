@@ -274,6 +274,17 @@ def test_robust_experiment_smoke(tmp_path):
     from zmpgait.experiments.robust import RobustConfig, robust_smoke
 
     r = robust_smoke(tmp_path)
+    from zmpgait.experiments.robust import COMPONENTS, component_only
+
+    sens = r["sensitivity"]
+    assert list(sens) == ["nominal", *COMPONENTS]
+    for name in ("plain", "robust"):
+        assert sens["nominal"][name]["median_drop"] == 0.0  # paired with itself
+    only = component_only(RandomizationConfig(), "servo")
+    assert only.servo_band == 0.5 and only.trials == 1
+    assert not any(getattr(only, f) for names in COMPONENTS.values() for f in names
+                   if f != "servo_band")
+    assert "Sensitivity" in (tmp_path / "robust.md").read_text()
     ev = r["evolution"]
     assert ev["plain"]["trials"] <= ev["robust"]["trials"] <= 16  # equal budgets
     assert ev["robust"]["trials"] - ev["plain"]["trials"] < 4  # within one plain round
@@ -308,7 +319,8 @@ def test_robust_experiment_over_seeds(tmp_path):
     p = r["across_seeds"]["wilcoxon"]["p"]
     assert p is None or 0.0 <= p <= 1.0
     md = (tmp_path / "robust_seeds.md").read_text()
-    assert "Wilcoxon" in md and md.count("\n| 1 |") == 1
+    assert "Wilcoxon" in md and md.count("\n| 1 |") == 1 and "| servo |" in md
+    assert r["across_seeds"]["sensitivity_median_drop"]["nominal"]["plain"] == 0.0
     before = (tmp_path / "seed0" / "robust.json").stat().st_mtime_ns
     again = run_robust_seeds(cfg, (0, 1), tmp_path)  # the seed folders are reused
     assert (tmp_path / "seed0" / "robust.json").stat().st_mtime_ns == before

@@ -667,6 +667,9 @@ def experiment_robust(
         min=2, help="unseen randomisations each gait is tested on")] = 40,
     stick_trials: Annotated[int, typer.Option(
         min=0, help="stick-field crossings each gait is tested on (0: none)")] = 20,
+    sensitivity_trials: Annotated[int, typer.Option(
+        min=0, help="test robots per randomised component alone (0: no sensitivity "
+                    "analysis)")] = 20,
     genome: Annotated[str, typer.Option(help="zmp (all genes) or kinematic")] = "zmp",
     aggregate: Annotated[str, typer.Option(
         help="mean or quantile of the K randomised fitnesses")] = "mean",
@@ -697,6 +700,7 @@ def experiment_robust(
             cfg = rb.RobustConfig(genome=genome, budget=budget, population=population,
                                   rand=rand, test_trials=test_trials,
                                   stick_trials=stick_trials, seed=seed,
+                                  sensitivity_trials=sensitivity_trials,
                                   evaluator=evaluator, threads=threads)
             if seeds > 1:
                 r = rb.run_robust_seeds(cfg, tuple(range(seed, seed + seeds)), out,

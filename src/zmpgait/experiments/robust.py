@@ -76,6 +76,8 @@ class RobustConfig:
         metrics: how trials are measured.
         test_trials: unseen randomisations per gait.
         stick_trials: stick-field crossings per gait (0: none).
+        sensitivity_trials: test robots per component of the sensitivity
+            analysis (each randomised component alone; 0: none).
         sticks: the stick field.
         seed: GA seed and seed of every trial stream.
         nthread: rollout threads of the tests (None: all cores).
@@ -96,6 +98,7 @@ class RobustConfig:
         default_factory=lambda: MetricsConfig(cop_support=False))
     test_trials: int = 40
     stick_trials: int = 20
+    sensitivity_trials: int = 20
     sticks: StickField = dataclasses.field(default_factory=StickField)
     seed: int = 0
     nthread: int | None = None
@@ -112,6 +115,7 @@ class RobustConfig:
                                  "in [0, 256]")
         for name, lo, hi in (("population", 2, 10_000), ("budget", 1, 10**8),
                              ("test_trials", 2, 100_000), ("stick_trials", 0, 100_000),
+                             ("sensitivity_trials", 0, 100_000),
                              ("seed", 0, 2**32 - 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
@@ -193,6 +197,48 @@ def _summary(evals: list[Evaluation]) -> dict[str, Any]:
             "reasons": sorted({e.reason.split(" at ")[0] for e in evals if not e.valid})}
 
 
+COMPONENTS: dict[str, tuple[str, ...]] = {
+    "friction": ("friction", "casing_friction"), "mass": ("mass",), "com": ("com_mm",),
+    "servo": ("servo_band",), "noise": ("accel_noise", "gyro_noise"), "push": ("push_speed",)}
+"""The randomised components of the sensitivity analysis and their ranges."""
+
+
+def component_only(rand: RandomizationConfig, component: str) -> RandomizationConfig:
+    """``rand`` with every range but ``component``'s set to 0 (one trial each)."""
+    keep = COMPONENTS[component]
+    zero = {f: 0.0 for names in COMPONENTS.values() for f in names if f not in keep}
+    return dataclasses.replace(rand, trials=1, **zero)
+
+
+def sensitivity(gaits: dict[str, GaitParams], cfg: RobustConfig,
+                seeds: list[int]) -> dict[str, Any]:
+    """Each gait on the robots of ``seeds`` with one randomised component at a time,
+    and with none (``nominal``: the same seeds, only the start perturbation and
+    camera noise differing from trial to trial): median fitness, falls, median speed,
+    and the median paired drop from nominal (the same seed), per component."""
+    out: dict[str, Any] = {}
+    base: dict[str, np.ndarray] = {}
+    for component in ("nominal", *COMPONENTS):
+        rand = (RandomizationConfig.zero() if component == "nominal"
+                else component_only(cfg.rand, component))
+        out[component] = {}
+        with RandomizedSimulator(rand, nthread=cfg.nthread) as sim:
+            for name, g in gaits.items():
+                evals = evaluate_gaits(sim, [g] * len(seeds), seeds, cfg.trial, cfg.metrics)
+                f = np.array([e.fitness if e.valid else -math.inf for e in evals])
+                if component == "nominal":
+                    base[name] = f
+                drop = f - base[name]
+                ok = np.isfinite(drop)
+                speed = [e.speed_mm_s for e in evals if e.valid]
+                out[component][name] = {
+                    "median_fitness": float(np.median(f)) if np.isfinite(np.median(f)) else None,
+                    "falls": int(np.sum(~np.isfinite(f))),
+                    "median_speed_mm_s": float(np.median(speed)) if speed else None,
+                    "median_drop": float(np.median(drop[ok])) if ok.any() else None}
+    return out
+
+
 def _mwu(a: np.ndarray, b: np.ndarray) -> dict[str, Any]:
     from scipy.stats import mannwhitneyu
 
@@ -267,6 +313,13 @@ def run_robust(cfg: RobustConfig, out: str | Path,
             say(f"test {name}: median fitness "
                 f"{results[name]['randomized']['fitness']['median']}")
     wall["test_randomized"] = time.perf_counter() - t0
+    sens = None
+    if cfg.sensitivity_trials > 0:
+        t0 = time.perf_counter()
+        sens = sensitivity(gaits, cfg, test_seeds[:cfg.sensitivity_trials]
+                           if cfg.sensitivity_trials <= cfg.test_trials
+                           else _seeds(cfg.seed, TEST_STREAM, 0, cfg.sensitivity_trials))
+        wall["sensitivity"] = time.perf_counter() - t0
 
     def fitness_of(name: str) -> np.ndarray:
         return np.array([-math.inf if v is None else v
@@ -293,7 +346,7 @@ def run_robust(cfg: RobustConfig, out: str | Path,
         "config": cfg.as_dict(),
         "evolution": {name: {kk: v for kk, v in r.items() if kk != "gait"} | {
             "gait": r["gait"].to_dict()} for name, r in (("plain", plain), ("robust", robust))},
-        "test": results, "comparison": comparison,
+        "test": results, "comparison": comparison, "sensitivity": sens,
         "test_seeds_unseen": not overlap, "wall_s": wall,
     }
     write_json(out / "robust.json", result, indent=1)
@@ -356,6 +409,19 @@ def format_robust(result: dict[str, Any]) -> str:
         m = cmp_["stick_progress_mwu"]
         lines += ["", f"Mann-Whitney U of progress: U = {_fmt(m['U'], '.0f')}, "
                   f"p = {_fmt(m['p'], '.3g')}."]
+    sens = result.get("sensitivity")
+    if sens:
+        n = c.get("sensitivity_trials")
+        lines += ["", f"Sensitivity: each randomised component alone, {n} test robots per "
+                  "component (the first test seeds); median fitness, and the median paired drop "
+                  "from the same seed's nominal trial:", "",
+                  "| component | plain: median | drop | falls | robust: median | drop | falls |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]
+        for comp, d in sens.items():
+            a, b = d["plain"], d["robust"]
+            lines.append(f"| {comp} | {_fmt(a['median_fitness'])} | {_fmt(a['median_drop'])} | "
+                         f"{a['falls']} | {_fmt(b['median_fitness'])} | "
+                         f"{_fmt(b['median_drop'])} | {b['falls']} |")
     w = result["wall_s"]
     lines += ["", "Wall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in w.items()) + "."]
     return "\n".join(lines) + "\n"
@@ -367,6 +433,7 @@ def smoke_config() -> RobustConfig:
         genome="kinematic", population=4, budget=16,
         rand=RandomizationConfig(trials=2), trial=TrialConfig(duration=1.0, settle=0.2, ramp=0.4),
         metrics=MetricsConfig(cop_support=False, skip=0.1), test_trials=4, stick_trials=2,
+        sensitivity_trials=2,
         sticks=StickField(start=200.0, extent=200.0, max_sticks=8), nthread=0,
         evaluator="serial")
 
@@ -434,13 +501,23 @@ def run_robust_seeds(cfg: RobustConfig, seeds: tuple[int, ...], out: str | Path,
     if finite.size >= 2 and np.any(finite != 0):
         w = wilcoxon(finite, alternative="two-sided")
         wil = {"statistic": float(w.statistic), "p": float(w.pvalue)}
+    sens: dict[str, Any] = {}
+    for s in seeds:
+        one = json.loads((out / f"seed{s}" / "robust.json").read_text()).get("sensitivity")
+        for comp, d in (one or {}).items():
+            for name in ("plain", "robust"):
+                sens.setdefault(comp, {}).setdefault(name, []).append(d[name]["median_drop"])
+    sens_median = {comp: {name: (float(np.median([v for v in vals if v is not None]))
+                                 if any(v is not None for v in vals) else None)
+                          for name, vals in d.items()} for comp, d in sens.items()}
     result = {"config": cfg.as_dict() | {"seed": None}, "seeds": list(seeds),
               "per_seed": per_seed,
               "across_seeds": {"median_difference": float(np.median(diff)),
                                "robust_better_seeds": int(np.sum(diff > 0)),
                                "wilcoxon": wil,
                                "pooled_mannwhitney": _mwu(np.array(pooled["robust"]),
-                                                          np.array(pooled["plain"]))}}
+                                                          np.array(pooled["plain"])),
+                               "sensitivity_median_drop": sens_median}}
     write_json(out / "robust_seeds.json", result, indent=1)
     (out / "robust_seeds.md").write_text(format_robust_seeds(result))
     return result
@@ -474,4 +551,11 @@ def format_robust_seeds(result: dict[str, Any]) -> str:
               f"{a['robust_better_seeds']}; median difference (robust − plain) "
               f"{_fmt(a['median_difference'])}; Wilcoxon signed-rank p = {_fmt(w['p'], '.3g')}; "
               f"every test trial pooled, Mann-Whitney p = {_fmt(m.get('p'), '.3g')}."]
+    sens = a.get("sensitivity_median_drop") or {}
+    if sens:
+        lines += ["", "Sensitivity (each component alone; per seed the median paired drop from "
+                  "the nominal trial, here the median over seeds):", "",
+                  "| component | plain: drop | robust: drop |", "|---|---:|---:|"]
+        for comp, d in sens.items():
+            lines.append(f"| {comp} | {_fmt(d['plain'])} | {_fmt(d['robust'])} |")
     return "\n".join(lines) + "\n"
