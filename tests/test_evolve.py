@@ -324,3 +324,41 @@ def test_bench_evolve_json_keys():
     for key in ("trials_per_s", "seconds_per_1000_trials", "eval_vs_bare"):
         assert d[key] > 0
     assert d["seconds_per_1000_trials"] == pytest.approx(1000 / d["trials_per_s"])
+
+
+def test_a_run_goes_on_on_another_evaluator(tmp_path, small_config):
+    """The evaluator, its threads and its cluster do not change the results: a run
+    stopped on worker processes resumes on another backend (config.toml records it),
+    and an experiment's run folder is resumed whatever evaluator it asks for."""
+    cfg = load_config(small_config)
+    ref = tmp_path / "ref"
+    Evolution(cfg, ref).run()
+    run = tmp_path / "moved"
+
+    def stop(p):
+        if p.generation >= 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        Evolution(cfg, run).run(progress=stop)
+    res = subprocess.run([sys.executable, "-m", "zmpgait.cli", "evolve", "--resume", str(run),
+                          "--evaluator", "threaded", "--no-progress"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert _run_files(run) == _run_files(ref)
+    assert load_config(run / "config.toml") == cfg.replace(**{"run.evaluator": "threaded"})
+    before = (run / "individuals.jsonl").stat().st_mtime_ns
+    again = Evolution.continued(cfg.replace(**{"run.evaluator": "serial"}), run)
+    assert again.ga.done and again.trials == json.loads(
+        (ref / "summary.json").read_text())["trials"]
+    again.run()  # finished: only re-summarised
+    assert (run / "individuals.jsonl").stat().st_mtime_ns == before
+    assert 'evaluator = "serial"' in (run / "config.toml").read_text()
+    other = Evolution.continued(cfg.replace(**{"ga.generations": 7}), tmp_path / "ref")
+    assert other.trials == 0  # another result config: started over
+    other.lock.release()
+    for bad, msg in ((["--seed", "3"], "give no --genome"),
+                     (["--address", "10.0.0.1:6379"], "is for evaluator = 'ray'")):
+        res = subprocess.run([sys.executable, "-m", "zmpgait.cli", "evolve", "--resume",
+                              str(run), *bad, "--no-progress"], capture_output=True, text=True)
+        assert res.returncode == 2 and msg in res.stderr and res.stderr.count("\n") == 1, bad

@@ -246,12 +246,12 @@ def evolve(
             else:
                 check_video_path(video)
         if resume is not None:
-            if any(v is not None for v in (genome, population, generations, seed, evaluator,
-                                           address, config)):
+            if any(v is not None for v in (genome, population, generations, seed, config)):
                 raise ParameterError("--resume continues a run with its own config; "
                                      "give no --genome/--population/--generations/--seed/"
-                                     "--evaluator/--address/--config with it")
-            evo = Evolution.resume(resume)
+                                     "--config with it (--evaluator and --address may "
+                                     "change: the results do not depend on them)")
+            evo = Evolution.resume(resume, evaluator=evaluator, address=address)
         else:
             cfg = load_config(config) if config is not None else EvolveConfig()
             cfg = cfg.with_overrides(genome=genome, population=population,

@@ -149,6 +149,14 @@ class EvolveConfig:
                 f"objective.repeats = {self.objective.repeats} must be 'fitness' and 1 "
                 "with it (set randomize.trials for more trials)")
 
+    def result_config(self) -> EvolveConfig:
+        """This config with the execution settings (``run.evaluator``, ``threads``,
+        ``address``) at their defaults: what decides the run's results, since every
+        backend gives the same fitnesses."""
+        return dataclasses.replace(self, run=dataclasses.replace(
+            self.run, evaluator=RunConfig.evaluator, threads=RunConfig.threads,
+            address=RunConfig.address))
+
     @property
     def rollouts_per_individual(self) -> int:
         """Simulated trials behind one individual's score (K, repeats or 1)."""

@@ -366,17 +366,31 @@ class Evolution:
     @classmethod
     def continued(cls, cfg: EvolveConfig, out: str | Path, force: bool = False) -> Evolution:
         """The run of ``cfg`` in ``out``: resumed where the folder holds this same
-        config (a finished run is only re-summarised), else started over in it
-        (what an experiment does with each of its run folders); ``force``
-        always starts over."""
+        config, the evaluator aside (a finished run is only re-summarised; the rest
+        of it runs on ``cfg``'s evaluator), else started over in it (what an
+        experiment does with each of its run folders); ``force`` always starts over."""
         out = Path(out)
         cfg_file = out / "config.toml"
         same = cfg_file.is_file() and cfg_file.read_text() == cfg.to_toml()
-        return cls.resume(out) if same and not force else cls(cfg, out, force=True)
+        if not same and cfg_file.is_file() and is_run_folder(out):
+            try:
+                stored = config_from_dict(read_toml(cfg_file, "run config"))
+                same = stored.result_config() == cfg.result_config()
+            except ParameterError:
+                same = False
+        if not same or force:
+            return cls(cfg, out, force=True)
+        run = cfg.run
+        return cls.resume(out, evaluator=run.evaluator, threads=run.threads,
+                          address=run.address)
 
     @classmethod
-    def resume(cls, out: str | Path) -> Evolution:
-        """Continue the run in ``out`` from its last checkpoint."""
+    def resume(cls, out: str | Path, evaluator: str | None = None, threads: int | None = None,
+               address: str | None = None) -> Evolution:
+        """Continue the run in ``out`` from its last checkpoint; ``evaluator``,
+        ``threads`` and ``address``, where given, replace the run's own (the
+        results do not depend on them: a run started on this machine can go on on
+        a Ray cluster), and ``config.toml`` then records them."""
         out = Path(out)
         cfg_path = out / "config.toml"
         if not is_run_folder(out):
@@ -387,7 +401,19 @@ class Evolution:
         except ParameterError as exc:
             msg = str(exc)
             raise RunFolderError(msg if str(cfg_path) in msg else f"{cfg_path}: {msg}") from None
-        return cls(cfg, out, _resume=True)
+        own = cfg
+        if evaluator is not None or threads is not None or address is not None:
+            run = cfg.run
+            if evaluator is not None and evaluator != run.evaluator and address is None:
+                address = ""  # the old evaluator's cluster is not the new one's
+            cfg = cfg.replace(**{"run.evaluator": run.evaluator if evaluator is None
+                                 else evaluator,
+                                 "run.threads": run.threads if threads is None else threads,
+                                 "run.address": run.address if address is None else address})
+        evo = cls(cfg, out, _resume=True)
+        if cfg != own:  # checked against the checkpoint, the folder locked: record it
+            atomic_write(cfg_path, cfg.to_toml())
+        return evo
 
     def _checked_state(self) -> dict[str, Any]:
         """The checkpoint, validated field by field (one-line errors naming it)."""
@@ -466,7 +492,8 @@ class Evolution:
                 raise RunFolderError(f"{self.checkpoint}: its copy of the run's config is "
                                      f"damaged ({exc}); the run cannot resume: start it over "
                                      "with --force") from None
-            if then != self.cfg:  # the same values written otherwise are the same run
+            if then.result_config() != self.cfg.result_config():  # the same values written
+                # otherwise, or another evaluator, are the same run
                 a, b = then.to_dict(), self.cfg.to_dict()
                 changed = "; ".join(
                     f"{k}: {_short(a[t].get(f))} when the run started (checkpoint.json), "
