@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from tests.conftest import interrupt_after
 from zmpgait.cli import app
 from zmpgait.evolution.config import EvolveConfig, load_config
 from zmpgait.evolution.evaluate import make_evaluator
@@ -334,13 +335,7 @@ def test_a_run_goes_on_on_another_evaluator(tmp_path, small_config):
     ref = tmp_path / "ref"
     Evolution(cfg, ref).run()
     run = tmp_path / "moved"
-
-    def stop(p):
-        if p.generation >= 2:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        Evolution(cfg, run).run(progress=stop)
+    interrupt_after(cfg, run, 2)
     res = subprocess.run([sys.executable, "-m", "zmpgait.cli", "evolve", "--resume", str(run),
                           "--evaluator", "threaded", "--no-progress"],
                          capture_output=True, text=True)

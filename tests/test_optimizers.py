@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from tests.conftest import interrupt_after
 from zmpgait.cli import app
 from zmpgait.errors import ParameterError
 from zmpgait.evolution.config import EvolveConfig, load_config
@@ -246,13 +247,7 @@ def test_an_evolve_run_writes_its_folder_and_resumes_exactly(tmp_path, kind):
     assert state["optimizer"] == kind and state["phase"] == "done"
 
     run = tmp_path / "stopped"
-
-    def stop_after_first(p):
-        if p.generation >= 1:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        Evolution(cfg, run).run(progress=stop_after_first)
+    interrupt_after(cfg, run, 1)
     assert not (run / "summary.json").exists()
     ev = Evolution.resume(run)
     assert ev.ga.generation == 1 and ev.trials < 8
