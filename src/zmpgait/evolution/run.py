@@ -370,15 +370,14 @@ class Evolution:
         of it runs on ``cfg``'s evaluator), else started over in it (what an
         experiment does with each of its run folders); ``force`` always starts over."""
         out = Path(out)
-        cfg_file = out / "config.toml"
-        same = cfg_file.is_file() and cfg_file.read_text() == cfg.to_toml()
-        if not same and cfg_file.is_file() and is_run_folder(out):
+        same = False
+        if not force and is_run_folder(out):
             try:
-                stored = config_from_dict(read_toml(cfg_file, "run config"))
+                stored = config_from_dict(read_toml(out / "config.toml", "run config"))
                 same = stored.result_config() == cfg.result_config()
-            except ParameterError:
-                same = False
-        if not same or force:
+            except ParameterError:  # unreadable: started over
+                pass
+        if not same:
             return cls(cfg, out, force=True)
         run = cfg.run
         return cls.resume(out, evaluator=run.evaluator, threads=run.threads,
