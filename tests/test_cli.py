@@ -186,7 +186,7 @@ def test_zmp_gait_file_errors_name_the_field(tmp_path):
 def test_every_evolving_experiment_takes_the_evaluator(tmp_path):
     for cmd in (["experiment", "learning"], ["experiment", "weights"],
                 ["experiment", "optimizers"], ["experiment", "topspeed"],
-                ["experiment", "robust"]):
+                ["experiment", "robust"], ["paper"]):
         res = runner.invoke(app, [*cmd, "--evaluator", "gpu", "--out", str(tmp_path / "x")])
         assert res.exit_code == 2, (cmd, res.output)
         assert "evaluator = 'gpu'" in res.output and "ray" in res.output, cmd

@@ -730,12 +730,15 @@ def paper(
         help="run only this step (repeatable): learning, weights, start, psd, terrain, "
              "topspeed, report")] = None,
     videos: Annotated[bool, typer.Option(help="render the best gaits' videos")] = True,
+    evaluator: EvaluatorOpt = None,
+    address: AddressOpt = None,
 ) -> None:
     """Every experiment of the paper in order, then the report with the verdicts."""
     from zmpgait.experiments.paper import STEPS, PaperConfig, run_paper
 
     with user_errors():
-        cfg = PaperConfig(scale=scale, steps=tuple(step or STEPS), videos=videos)
+        cfg = PaperConfig(scale=scale, steps=tuple(step or STEPS), videos=videos,
+                          evaluator=evaluator or "process", address=address or "")
         r = run_paper(cfg, out, log=typer.echo)
     wall = r.get("last_call", r)["wall_s"]
     typer.echo(f"{wall / 60:.1f} min; wrote {out}/paper.json and {out}/report/report.html")

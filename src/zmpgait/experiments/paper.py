@@ -45,13 +45,20 @@ class PaperConfig:
         scale: ``paper`` (``make paper``) or ``smoke`` (seconds per step).
         steps: the steps to run (default all, in order).
         videos: render the best gaits' videos into the report.
+        evaluator, address: the evolutions' backend and, for ``ray``, its cluster
+            (every backend gives the same fitnesses).
     """
 
     scale: str = "paper"
     steps: tuple[str, ...] = STEPS
     videos: bool = True
+    evaluator: str = "process"
+    address: str = ""
 
     def __post_init__(self) -> None:
+        from zmpgait.evolution.config import RunConfig
+
+        RunConfig(evaluator=self.evaluator, address=self.address)  # checked before any work
         if self.scale not in SCALES:
             raise ParameterError(f"paper.scale = {self.scale!r}; allowed: {', '.join(SCALES)}")
         bad = [s for s in self.steps if s not in STEPS]
@@ -59,8 +66,8 @@ class PaperConfig:
             raise ParameterError(f"paper.steps names {bad[0]!r}; allowed: {', '.join(STEPS)}")
 
 
-def _configs(scale: str) -> dict[str, Any]:
-    """Every step's configuration at ``scale``."""
+def _configs(scale: str, evaluator: str = "process", address: str = "") -> dict[str, Any]:
+    """Every step's configuration at ``scale``, its evolutions on ``evaluator``."""
     from zmpgait.evolution.config import EvolveConfig
     from zmpgait.experiments.learning import LearningConfig
     from zmpgait.experiments.psd import PsdConfig
@@ -71,9 +78,10 @@ def _configs(scale: str) -> dict[str, Any]:
     from zmpgait.sim.trial import TrialConfig
     from zmpgait.terrain import StickField
 
+    run = {"evaluator": evaluator, "address": address or None}
     if scale == "paper":
         seeds, pop, gens = (0, 1, 2, 3, 4), 20, 20
-        evolve = EvolveConfig()
+        evolve = EvolveConfig().with_overrides(**run)
         return {
             "learning": LearningConfig(seeds=seeds, population=pop, generations=gens,
                                        evolve=evolve),
@@ -82,9 +90,9 @@ def _configs(scale: str) -> dict[str, Any]:
             "start": StartConfig(),
             "psd": PsdConfig(speed=310.0, trials=10),
             "terrain": TerrainConfig(),
-            "topspeed": TopSpeedConfig(),
+            "topspeed": TopSpeedConfig(evaluator=evaluator, address=address),
         }
-    evolve = EvolveConfig(trial=TrialConfig(duration=2.0))
+    evolve = EvolveConfig(trial=TrialConfig(duration=2.0)).with_overrides(**run)
     seeds = (0, 1)
     return {
         "learning": LearningConfig(seeds=seeds, population=4, generations=1, evolve=evolve),
@@ -95,7 +103,8 @@ def _configs(scale: str) -> dict[str, Any]:
         "terrain": TerrainConfig(speeds=(300.0,), trials=2, diameters=(),
                                  sparse_to_dense=False, field=StickField(extent=600.0)),
         "topspeed": TopSpeedConfig(population=4, generations=1, repeats=1, check_trials=2,
-                                   duration=3.0, band_max_evals=2),
+                                   duration=3.0, band_max_evals=2, evaluator=evaluator,
+                                   address=address),
     }
 
 
@@ -106,7 +115,7 @@ def run_paper(cfg: PaperConfig, out: str | Path,
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    confs = _configs(cfg.scale)
+    confs = _configs(cfg.scale, cfg.evaluator, cfg.address)
     record: dict[str, Any] = {"scale": cfg.scale, "steps": {}}
     previous = out / "paper.json"
     if set(cfg.steps) != set(STEPS) and previous.exists():  # keep the other steps' times
