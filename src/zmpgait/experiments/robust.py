@@ -37,7 +37,6 @@ import numpy as np
 
 from zmpgait.errors import ParameterError
 from zmpgait.evolution.evaluate import (
-    EVALUATORS,
     Evaluation,
     evaluate_gaits,
     make_evaluator,
@@ -81,8 +80,8 @@ class RobustConfig:
         sticks: the stick field.
         seed: GA seed and seed of every trial stream.
         nthread: rollout threads of the tests (None: all cores).
-        evaluator: the evolutions' backend (:data:`~zmpgait.evolution.evaluate.EVALUATORS`;
-            every one gives the same fitnesses).
+        evaluator: the evolutions' backend (``run.evaluator``'s values; every one
+            gives the same fitnesses).
         threads: the evolutions' cores (0: all).
     """
 
@@ -106,13 +105,9 @@ class RobustConfig:
     threads: int = 0
 
     def __post_init__(self) -> None:
-        if self.evaluator not in EVALUATORS:
-            raise ParameterError(f"robust.evaluator = {self.evaluator!r}; allowed: "
-                                 + ", ".join(EVALUATORS))
-        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or not (
-                0 <= self.threads <= 256):
-            raise ParameterError(f"robust.threads = {self.threads!r}; allowed: an integer "
-                                 "in [0, 256]")
+        from zmpgait.evolution.config import RunConfig
+
+        RunConfig(evaluator=self.evaluator, threads=self.threads)  # checked as a run's are
         for name, lo, hi in (("population", 2, 10_000), ("budget", 1, 10**8),
                              ("test_trials", 2, 100_000), ("stick_trials", 0, 100_000),
                              ("sensitivity_trials", 0, 100_000),
