@@ -260,6 +260,14 @@ def bench_population(trials: int) -> tuple[list, list[int]]:
     return gaits, list(range(trials))
 
 
+def check_walked(evaluations: list, duration: float) -> None:
+    """The benchmark times walks: refuse (on one line) trials too short for its gaits."""
+    bad = next((e for e in evaluations if not e.valid), None)
+    if bad is not None:
+        raise ParameterError(f"--duration {duration:g}: the benchmark's gaits do not all "
+                             f"walk in trials this short ({bad.reason}); give at least 1 s")
+
+
 def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | None = None,
                      trials: int | None = None, evaluator: str | None = None) -> EvolveBenchResult:
     """Time one GA population's evaluation against the bare loop, side by side.
@@ -318,10 +326,7 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
         t0 = time.perf_counter()
         out = evaluators[which].evaluate(gaits, seeds)
         wall = time.perf_counter() - t0
-        if not all(e.valid for e in out):
-            bad = next(e for e in out if not e.valid)
-            raise ParameterError(f"--duration {duration:g}: the benchmark's gaits do not all "
-                                 f"walk in trials this short ({bad.reason}); give at least 1 s")
+        check_walked(out, duration)
         return trials / wall, trials * steps / wall
 
     try:

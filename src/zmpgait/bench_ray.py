@@ -51,10 +51,13 @@ class NodeScaling:
 def run_node_scaling(nodes: int = 2, threads: int | None = None, duration: float = 10.0,
                      repeats: int = 5, trials: int | None = None) -> NodeScaling:
     """The benchmark (module doc) on clusters of 1..``nodes`` nodes."""
+    from zmpgait.evolution.evaluate import require_ray
+
+    require_ray("--nodes")
     import ray
     from ray.cluster_utils import Cluster
 
-    from zmpgait.bench import bench_population
+    from zmpgait.bench import bench_population, check_walked
     from zmpgait.evolution.config import EvolveConfig
     from zmpgait.evolution.evaluate import make_evaluator
     from zmpgait.evolution.ray_backend import RayEvaluator
@@ -76,10 +79,7 @@ def run_node_scaling(nodes: int = 2, threads: int | None = None, duration: float
         t0 = time.perf_counter()
         out = ev.evaluate(gaits, seeds)
         wall = time.perf_counter() - t0
-        if not all(e.valid for e in out):
-            bad = next(e for e in out if not e.valid)
-            raise ParameterError(f"--duration {duration:g}: the benchmark's gaits do not all "
-                                 f"walk in trials this short ({bad.reason}); give at least 1 s")
+        check_walked(out, duration)
         return trials / wall
 
     if ray.is_initialized():

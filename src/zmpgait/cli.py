@@ -8,7 +8,6 @@ work, and turns a user mistake into a one-line error (exit code 2).
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -836,9 +835,6 @@ def bench(
         with user_errors():
             if not evolve_bench or evaluator != "ray":
                 raise ParameterError(f"--nodes {nodes} is for --evolve --evaluator ray")
-            if importlib.util.find_spec("ray") is None:
-                raise ParameterError("--nodes needs the ray package, which is not installed: "
-                                     "pip install 'zmpgait[ray]'")
             ns = run_node_scaling(nodes=nodes, threads=threads, duration=duration,
                                   repeats=repeats)
         typer.echo(strict_json(ns.as_dict()) if json_out else format_node_scaling(ns))

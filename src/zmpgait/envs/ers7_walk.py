@@ -279,7 +279,7 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         d.qpos[3:7] = quat
         d.qpos[self._qadr] = self.standing_targets + dq
         d.ctrl[:] = self.standing_targets
-        if drawn is not None and rand is not None and rand.push_speed > 0:
+        if drawn is not None and drawn.push.any():
             d.qvel[:2] += drawn.push  # free joint: world-frame linear velocity
         mujoco.mj_forward(m, d)
 

@@ -254,6 +254,15 @@ class ProcessEvaluator:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+def require_ray(what: str) -> None:
+    """Refuse ``what`` on one line when the ray package is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        raise ParameterError(f"{what} needs the ray package, which is not installed: "
+                             "pip install 'zmpgait[ray]'")
+
+
 def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
                    threads: int = 0, address: str = "",
                    rand: RandomizationConfig | None = None) -> Evaluator:
@@ -268,11 +277,7 @@ def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
     if name == "process":
         return ProcessEvaluator(trial, metrics, workers=n, rand=rand)
     if name == "ray":
-        import importlib.util
-
-        if importlib.util.find_spec("ray") is None:
-            raise ParameterError("run.evaluator = 'ray' needs the ray package, which is not "
-                                 "installed: pip install 'zmpgait[ray]'")
+        require_ray("run.evaluator = 'ray'")
         from zmpgait.evolution.ray_backend import RayEvaluator
 
         return RayEvaluator(trial, metrics, workers=threads, address=address, rand=rand)

@@ -118,9 +118,8 @@ def run_optimizers(cfg: OptimizersConfig, out: str | Path, force: bool = False
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if cfg.genomes:
-        for genome in cfg.genomes:
-            run_optimizers(cfg.for_genome(genome), out / genome, force)
-        return gather_genomes(out, cfg)
+        return gather_genomes(out, cfg, {g: run_optimizers(cfg.for_genome(g), out / g, force)
+                                         for g in cfg.genomes})
     runs = [(k, s) for k in cfg.optimizers for s in cfg.seeds]
     with bar(len(runs) * cfg.budget, f"optimizers ({out.name})", unit="trial") as pbar:
         for i, (kind, seed) in enumerate(runs):
@@ -162,6 +161,14 @@ def run_record(folder: Path, budget: int) -> dict[str, Any]:
             "screened_share": summary.get("screened_share", 0.0),
             "invalid_trials": summary.get("invalid_trials", {}),
             "wall_s": summary["wall_s"], "curve": curve, "stable_curve": stable_curve}
+
+
+def _spread(values: list[float | None]) -> dict[str, float | None]:
+    """Median, min and max of the values that are not None (None where there are none)."""
+    v = np.array([x for x in values if x is not None], float)
+    if not v.size:
+        return {"median": None, "min": None, "max": None}
+    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
 
 
 def trials_to_reach(curve: list[float | None], target: float) -> int | None:
@@ -215,20 +222,15 @@ def gather(out: str | Path, cfg: OptimizersConfig) -> dict[str, Any]:
                 for s in cfg.seeds]
         d: dict[str, Any] = {"runs": runs}
         for key in ("best_fitness", "best_speed_mm_s", "best_stable_speed_mm_s"):
-            v = np.array([r[key] for r in runs if r[key] is not None], float)
-            d[key] = {"median": float(np.median(v)) if v.size else None,
-                      "min": float(v.min()) if v.size else None,
-                      "max": float(v.max()) if v.size else None}
+            d[key] = _spread([r[key] for r in runs])
         data["optimizers"][kind] = d
     ga = data["optimizers"].get("ga", {}).get("best_fitness", {}).get("median")
     data["ga_median_best"] = ga
     for d in data["optimizers"].values():  # how soon each run is as good as the GA's median
         reach = [None if ga is None else trials_to_reach(r["curve"], ga) for r in d["runs"]]
-        got = np.array([t for t in reach if t is not None], float)
-        d["trials_to_ga_median"] = {"per_seed": reach, "reached": int(got.size),
-                                    "median": float(np.median(got)) if got.size else None,
-                                    "min": float(got.min()) if got.size else None,
-                                    "max": float(got.max()) if got.size else None}
+        d["trials_to_ga_median"] = {"per_seed": reach,
+                                    "reached": sum(t is not None for t in reach),
+                                    **_spread(reach)}
     data["tests"] = rank_tests({k: [r["best_fitness"] for r in d["runs"]]
                                 for k, d in data["optimizers"].items()})
     write_json(out / "optimizers.json", data)
@@ -276,17 +278,15 @@ def format_optimizers(data: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def gather_genomes(out: str | Path, cfg: OptimizersConfig) -> dict[str, Any]:
-    """The experiment's files over every genome's comparison (``out/GENOME``)."""
+def gather_genomes(out: str | Path, cfg: OptimizersConfig,
+                   genomes: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The experiment's files over every genome's comparison (genome -> its
+    :func:`gather` data, each also in ``out/GENOME``)."""
     from zmpgait.plots import plot_optimizers
 
     out = Path(out)
     data: dict[str, Any] = {"budget": cfg.budget, "seeds": list(cfg.seeds),
-                            "population": cfg.population, "genomes": {}}
-    for genome in cfg.genomes:
-        d = json.loads((out / genome / "optimizers.json").read_text())
-        d.pop("provenance", None)
-        data["genomes"][genome] = d
+                            "population": cfg.population, "genomes": genomes}
     write_json(out / "optimizers.json", data)
     (out / "optimizers.md").write_text(
         "\n".join(format_optimizers(d) for d in data["genomes"].values()))
