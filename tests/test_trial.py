@@ -88,3 +88,36 @@ def test_envelope_ramps_linearly():
     cfg = TrialConfig(settle=0.5, ramp=1.0, duration=1.0)
     amp = amplitude_envelope(np.array([0.0, 0.5, 1.0, 1.5, 2.0]), cfg)
     np.testing.assert_allclose(amp, [0, 0, 0.5, 1, 1])
+
+
+def test_flat_world_drops_islands_and_midphase_without_changing_a_trial():
+    """The flat carpet's model turns off the island decomposition and the
+    midphase (a step's saving, zmpgait bench); every trial stays bit-identical
+    to the same model with both on, for the gaits of both planners, straight
+    and turning, from perturbed starts."""
+    import mujoco
+
+    from zmpgait.gait.planners import make_planner
+    from zmpgait.gait.presets import preset
+    from zmpgait.terrain import StickField
+
+    off = mujoco.mjtDisableBit.mjDSBL_ISLAND | mujoco.mjtDisableBit.mjDSBL_MIDPHASE
+    cfg = TrialConfig(duration=2.0, start_yaw_deg=2.0, start_joint_deg=1.0)
+    gaits = [preset(n) for n in ("zmp-trot", "trot", "runswift-fastforward-f82")]
+    with Simulator(nthread=0) as fast, Simulator(nthread=0) as full:
+        assert fast.model.opt.disableflags & off == off
+        full.model.opt.disableflags &= ~off
+        for g in [*gaits, trot().with_command(turn_deg_s=20.0)]:
+            a = fast.run_one(make_planner(g, fast.robot), cfg)
+            b = full.run_one(make_planner(g, full.robot), cfg)
+            assert type(a) is type(b)
+            if isinstance(a, TrialFailure):
+                continue
+            for f in dataclasses.fields(a):
+                x, y = getattr(a, f.name), getattr(b, f.name)
+                if isinstance(x, np.ndarray):
+                    assert np.array_equal(x, y), (g.name, f.name)
+    # stick worlds keep both: loose sticks sleep, which needs islands
+    sticks = Simulator(nthread=0, world=World(sticks=StickField(loose=True)))
+    assert sticks.model.opt.disableflags & off == 0
+    sticks.close()

@@ -119,6 +119,16 @@ def scene_mjcf(robot: RobotDescription, world: World) -> ET.Element:
     if world.sticks is not None:
         _sub(asset, "material", name="wood", rgba="0.62 0.45 0.27 1")
         _add_sticks(root, body, robot, world, world.sticks)
+    else:
+        # Flat carpet: one constraint island (the robot) and 18 collision geoms
+        # against one plane, so the island decomposition and the midphase
+        # (bounding-volume trees within a body pair) only cost time: off, they
+        # change no trial by a bit (tests/test_world.py) and save 4-8 % of a step
+        # (zmpgait bench). Stick worlds keep both: loose sticks sleep, which
+        # needs islands, and a field's world body holds dozens of geoms.
+        option = root.find("option")
+        assert option is not None
+        _sub(option, "flag", island="disable", midphase="disable")
     # The robot's plastic casing meets the carpet with its own friction: its
     # geoms (the casing class) take priority over the floor, the rubber paws do not.
     casing = root.find(f"default/default[@class='{CASING_CLASS}']/geom")
