@@ -26,6 +26,7 @@ the software limits, is reported in ``reachable`` and never silently clipped;
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -136,11 +137,42 @@ def _leg_arrays(geoms: list[LegGeometry], points: list[str] | None = None
     return k, d, s1, s3, lim[..., 0] - _LIMIT_TOL, lim[..., 1] + _LIMIT_TOL
 
 
+@dataclass(frozen=True)
+class _BodyLegs:
+    """The four legs' constant arrays (``LEGS`` order) for one robot and one
+    choice of contact points, computed once (:func:`_body_legs`)."""
+
+    arrays: tuple[NDArray, ...]  # _leg_arrays: k, d, s1, s3, lo, hi
+    mirror: NDArray  # (4, 3): (1, side, 1) per leg
+    hips: NDArray  # (4, 3): J1/J2 points in the body frame [m]
+
+
+_BODY_LEGS: dict[tuple[int, tuple[str, ...]], tuple[weakref.ref, _BodyLegs]] = {}
+
+
+def _body_legs(robot: RobotDescription, points: list[str] | None) -> _BodyLegs:
+    """:class:`_BodyLegs` of ``robot`` (frozen, so cached by identity) and ``points``."""
+    key = (id(robot), tuple(points) if points else ("paw",) * len(LEGS))
+    hit = _BODY_LEGS.get(key)
+    if hit is not None and hit[0]() is robot:
+        return hit[1]
+    arrays = _leg_arrays([robot.leg(leg) for leg in LEGS], list(key[1]))
+    legs = _BodyLegs(arrays=arrays,
+                     mirror=np.array([[1.0, leg_side(leg), 1.0] for leg in LEGS]),
+                     hips=np.stack([hip_position(robot, leg) for leg in LEGS]))
+    for a in (*legs.arrays, legs.mirror, legs.hips):
+        a.setflags(write=False)
+    _BODY_LEGS[key] = (weakref.ref(robot, lambda _ref, key=key: _BODY_LEGS.pop(key, None)),
+                       legs)
+    return legs
+
+
 def _ik(t: NDArray, k: NDArray, d: NDArray, s1: NDArray, s3: NDArray, lo: NDArray,
         hi: NDArray) -> IKResult:
     """Closed-form IK, broadcasting the leg arrays against ``t`` (``(..., 3)``)."""
     kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    tx, ty, tz = t[..., 0], t[..., 1], t[..., 2]
 
     # Knee: |t|^2 = |k|^2 + |d|^2 + 2 k . R_y(phi3) d = ... + A cos + B sin.
     a_k = kx * dx + kz * dz
@@ -154,10 +186,13 @@ def _ik(t: NDArray, k: NDArray, d: NDArray, s1: NDArray, s3: NDArray, lo: NDArra
     phi3 = np.arctan2(b_k, a_k) - s3 * bend  # normal-bend branch
     q3 = _wrap(-s3 * phi3)
 
+    # v = k + R_y(phi3) d, by components (as rot_y computes them); v_y = k_y + d_y.
+    c3, sn3 = np.cos(phi3), np.sin(phi3)
+    vx = kx + (c3 * dx + sn3 * dz)
+    vy = np.broadcast_to(ky + dy, phi3.shape)
+    vz = kz + (-sn3 * dx + c3 * dz)
     # Abductor: (R_x(q2) v)_y = vy cos q2 - vz sin q2 = t_y, leg below the hip.
-    v = k + rot_y(phi3, np.broadcast_to(d, t.shape))
-    vy, vz = v[..., 1], v[..., 2]
-    ratio_a = t[..., 1] / np.hypot(vy, vz)
+    ratio_a = ty / np.hypot(vy, vz)
     ok &= np.abs(ratio_a) <= 1.0
     # vy cos - vz sin = r cos(q2 + psi), psi = atan2(vz, vy); of the two
     # branches pick the one whose rotated shank points down (smaller w_z).
@@ -168,15 +203,20 @@ def _ik(t: NDArray, k: NDArray, d: NDArray, s1: NDArray, s3: NDArray, lo: NDArra
     wzb = vy * np.sin(q2b) + vz * np.cos(q2b)
     q2 = _wrap(np.where(wza <= wzb, q2a, q2b))
 
-    # Rotator: R_y(phi1) turns (w_x, w_z) onto (t_x, t_z).
-    w = rot_x(q2, v)
-    phi1 = np.arctan2(w[..., 2], w[..., 0]) - np.arctan2(t[..., 2], t[..., 0])
+    # Rotator: R_y(phi1) turns (w_x, w_z) onto (t_x, t_z), w = R_x(q2) v
+    # (w_x = v_x; w_z as rot_x computes it).
+    wz = np.sin(q2) * vy + np.cos(q2) * vz
+    phi1 = np.arctan2(wz, vx) - np.arctan2(tz, tx)
     q1 = _wrap(-s1 * phi1)
 
     q = np.stack([q1, q2, q3], axis=-1)
-    within = np.all((q >= lo) & (q <= hi), axis=-1)
+    lo1, lo2, lo3 = lo[..., 0], lo[..., 1], lo[..., 2]
+    hi1, hi2, hi3 = hi[..., 0], hi[..., 1], hi[..., 2]
+    within = ((q1 >= lo1) & (q1 <= hi1) & (q2 >= lo2) & (q2 <= hi2)
+              & (q3 >= lo3) & (q3 <= hi3))
     saturated = np.clip(q, lo + _LIMIT_TOL, hi - _LIMIT_TOL)
-    q = np.where(ok[..., None], q, np.nan)
+    if not ok.all():
+        q = np.where(ok[..., None], q, np.nan)
     return IKResult(q=q, reachable=ok & within, in_workspace=ok, saturated=saturated)
 
 
@@ -207,8 +247,7 @@ def body_fk(robot: RobotDescription, q: ArrayLike,
     Returns:
         Shape ``(..., 4, 3)``, legs in :data:`~zmpgait.robot.ers7.LEGS` order.
     """
-    _, d, _, _, _, _ = _leg_arrays([robot.leg(leg) for leg in LEGS], points)
-    return shank_points(robot, q, d)
+    return shank_points(robot, q, _body_legs(robot, points).arrays[1])
 
 
 def shank_points(robot: RobotDescription, q: ArrayLike, points: ArrayLike
@@ -221,13 +260,29 @@ def shank_points(robot: RobotDescription, q: ArrayLike, points: ArrayLike
             zero-pose lower-leg frame, left-leg form [m], ``(4, 3)``.
     """
     q = np.asarray(q, float).reshape(*np.shape(q)[:-1], 4, 3)
-    geoms = [robot.leg(leg) for leg in LEGS]
-    k, _, s1, s3, _, _ = _leg_arrays(geoms)
-    mirror = np.array([[1.0, leg_side(leg), 1.0] for leg in LEGS])
-    hips = np.stack([hip_position(robot, leg) for leg in LEGS])
+    legs = _body_legs(robot, None)
+    k, _, s1, s3, _, _ = legs.arrays
+    mirror, hips = legs.mirror, legs.hips
     lower = rot_y(-s3 * q[..., 2], np.broadcast_to(np.asarray(points, float), q.shape))
     paw = rot_y(-s1 * q[..., 0], rot_x(q[..., 1], k + lower))
     return hips + paw * mirror
+
+
+def legs_fk(robot: RobotDescription, q: NDArray, legs: NDArray,
+                      points: list[str] | None = None) -> NDArray[np.float64]:
+    """:func:`body_fk` of some legs only, ``(..., len(legs), 3)`` [m].
+
+    Args:
+        q: those legs' joint angles [rad], ``(..., len(legs), 3)``.
+        legs: their indices in ``LEGS``.
+        points: the contact point of every leg, ``LEGS`` order (default: paws).
+    """
+    legs = np.asarray(legs)
+    body = _body_legs(robot, points)
+    k, d, s1, s3, _, _ = (a[legs] for a in body.arrays)
+    lower = rot_y(-s3 * q[..., 2], np.broadcast_to(d, q.shape))
+    paw = rot_y(-s1 * q[..., 0], rot_x(q[..., 1], k + lower))
+    return body.hips[legs] + paw * body.mirror[legs]
 
 
 def body_ik(robot: RobotDescription, feet: ArrayLike,
@@ -243,9 +298,8 @@ def body_ik(robot: RobotDescription, feet: ArrayLike,
         ``(..., 4)``.
     """
     feet = np.asarray(feet, float)
-    mirror = np.array([[1.0, leg_side(leg), 1.0] for leg in LEGS])
-    hips = np.stack([hip_position(robot, leg) for leg in LEGS])
-    res = _ik((feet - hips) * mirror, *_leg_arrays([robot.leg(leg) for leg in LEGS], points))
+    legs = _body_legs(robot, points)
+    res = _ik((feet - legs.hips) * legs.mirror, *legs.arrays)
     return IKResult(q=res.q.reshape(*feet.shape[:-2], 12), reachable=res.reachable,
                     in_workspace=res.in_workspace,
                     saturated=res.saturated.reshape(*feet.shape[:-2], 12))

@@ -53,6 +53,20 @@ class SensorLayout:
     def take(self, sensordata: NDArray, name: str) -> NDArray:
         return sensordata[..., self.slices[name]]
 
+    def take_legs(self, sensordata: NDArray, sensor: str,
+                  legs: tuple[str, ...] = LEGS) -> NDArray:
+        """The ``{leg}_{sensor}`` sensors of ``legs`` from ``sensordata``
+        (``(n, nsensordata)``), ``(n, len(legs), dim)``: a view when they lie
+        side by side in that order (as the model lays them out), else a
+        stacked copy."""
+        cols = [self.slices[f"{leg}_{sensor}"] for leg in legs]
+        first, dim = cols[0].start, cols[0].stop - cols[0].start
+        if all(c.step is None and c.start == first + i * dim and c.stop == c.start + dim
+               for i, c in enumerate(cols)):
+            return sensordata[:, first:cols[-1].stop].reshape(
+                sensordata.shape[0], len(legs), dim)
+        return np.stack([sensordata[:, c] for c in cols], axis=1)
+
 
 @dataclass(frozen=True)
 class Trace:

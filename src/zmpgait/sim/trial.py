@@ -355,15 +355,15 @@ class Simulator:
         take = self.layout.take
         # Copies: the rollout buffers are reused by the next chunk.
         s = sens[n_sub - 1::n_sub].copy()
-        contacts = np.stack([take(s, f"{leg}_contact") for leg in LEGS], axis=1)
-        shank = np.stack([take(s, f"{leg}_shank_contact") for leg in LEGS], axis=1)
+        contacts = self.layout.take_legs(s, "contact", LEGS)
+        shank = self.layout.take_legs(s, "shank_contact", LEGS)
         nq = self.robot_nq
 
         # Overhead camera: the physics step nearest each camera instant.
         cam_t = np.arange(0.0, cfg.total, 1.0 / cfg.camera_rate)
         cam_idx = np.clip(np.round(cam_t / dt).astype(int) - 1, 0, sens.shape[0] - 1)
-        pos = take(sens[cam_idx], "trunk_pos")
-        w, x, y, z = take(sens[cam_idx], "trunk_quat").T
+        pos = sens[cam_idx, self.layout.slices["trunk_pos"]]
+        w, x, y, z = sens[cam_idx, self.layout.slices["trunk_quat"]].T
         yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
         cam = np.column_stack([pos[:, 0], pos[:, 1], yaw])
         if cfg.camera_noise_mm > 0 or cfg.camera_noise_deg > 0:

@@ -45,12 +45,12 @@ def propagate(d0: ArrayLike, zmp: ArrayLike, dt: float, z: float) -> NDArray[np.
         ``(N + 1, 2, 2)``: D(0), D(dt), ..., D(N dt).
     """
     q = lipm_transition(dt, z)
-    eye = np.eye(2)
+    rest = np.eye(2) - q  # I - Q(dt), the same every interval
     zs = zmp_matrix(zmp)
     out = np.empty((len(zs) + 1, 2, 2))
     out[0] = d0
     for k, zk in enumerate(zs):
-        out[k + 1] = q @ out[k] + (eye - q) @ zk
+        out[k + 1] = q @ out[k] + rest @ zk
     return out
 
 

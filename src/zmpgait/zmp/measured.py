@@ -26,7 +26,14 @@ from numpy.typing import NDArray
 
 from zmpgait.errors import ParameterError
 from zmpgait.robot.ers7 import FOREARM_DOWN, LEGS, PAD_REGION, RobotDescription, leg_side
-from zmpgait.robot.kinematics import body_fk, casing_bottom, hip_position, knee_fk, leg_reach
+from zmpgait.robot.kinematics import (
+    body_fk,
+    casing_bottom,
+    hip_position,
+    knee_fk,
+    leg_reach,
+    legs_fk,
+)
 from zmpgait.sim.trace import Trace, body_to_world, quat_to_mat
 from zmpgait.zmp.polygon import SupportPolygon, contact_polygon, signed_margin, support_polygon
 
@@ -42,6 +49,14 @@ def pad_positions(trace: Trace, robot: RobotDescription, frames: NDArray | None 
                          body_fk(robot, trace.qpos[idx, 7:]))
 
 
+def _fore_pad_positions(trace: Trace, robot: RobotDescription) -> NDArray:
+    """``pad_positions(trace, robot)[:, FORE]``, computing the fore legs only."""
+    fore = np.array(FORE)
+    q = trace.qpos[:, 7:].reshape(-1, 4, 3)[:, fore]
+    pads = legs_fk(robot, q, fore)
+    return body_to_world(trace.trunk_pos, trace.trunk_quat, pads)
+
+
 def forearm_rest(trace: Trace, robot: RobotDescription) -> tuple[NDArray, NDArray]:
     """Per frame and fore leg (LF, RF): does the forearm proper touch the ground,
     and what share of that leg's normal load does it carry.
@@ -55,7 +70,7 @@ def forearm_rest(trace: Trace, robot: RobotDescription) -> tuple[NDArray, NDArra
     if trace.shank_contact is None:
         n = trace.t.size
         return np.zeros((n, 2), bool), np.zeros((n, 2))
-    pads = pad_positions(trace, robot)[:, FORE]
+    pads = _fore_pad_positions(trace, robot)
     touch = trace.shank_contact[:, FORE]
     dist = np.linalg.norm(trace.shank_pos[:, FORE] - pads, axis=-1)
     rest = touch & (dist >= PAD_REGION)
