@@ -13,11 +13,18 @@ all backends give bit-identical fitnesses (tests/test_evolve.py).
   ``zmpgait bench --evolve`` measures as 5-10 % more throughput than
   ``threaded`` on 2 cores. Workers exit when their parent dies, even by SIGKILL;
 - ``ray``: actors on a Ray cluster, one single-threaded Simulator each
-  (:mod:`zmpgait.evolution.ray_backend`; needs ``pip install 'zmpgait[ray]'``).
+  (:mod:`zmpgait.evolution.ray_backend`; needs ``pip install 'zmpgait[ray]'``);
+- ``warp``: every trial of a call as one MuJoCo Warp batch of worlds, on the
+  GPU when there is one, else on Warp's CPU device
+  (:mod:`zmpgait.sim.warp_rollout`; needs ``pip install 'zmpgait[warp]'``).
+  Single precision: its fitnesses agree with the others' within the
+  trial-to-trial noise, not bit for bit (``zmpgait bench --evolve --evaluator
+  warp`` says by how much: ``agrees_with_c``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
@@ -32,13 +39,14 @@ from typing import Protocol
 
 from zmpgait.errors import ParameterError, ZmpgaitError
 from zmpgait.gait.params import GaitParams
+from zmpgait.gait.planners import PlannedTrial
 from zmpgait.metrics import MetricsConfig, measure
 from zmpgait.randomize import RandomizationConfig, RandomizedSimulator
 from zmpgait.robot.ers7 import RobotDescription
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure, trial_controls
 
-EVALUATORS = ("serial", "threaded", "process", "ray")
+EVALUATORS = ("serial", "threaded", "process", "ray", "warp")
 
 
 @dataclass(frozen=True)
@@ -63,11 +71,14 @@ class Evaluation:
 
 
 def evaluate_gaits(sim: Simulator, gaits: Sequence[GaitParams], seeds: Sequence[int],
-                   trial: TrialConfig, metrics: MetricsConfig) -> list[Evaluation]:
+                   trial: TrialConfig, metrics: MetricsConfig,
+                   planned: Sequence[PlannedTrial | None] | None = None) -> list[Evaluation]:
     """Walk every gait once (its own planner) and score it.
 
     Planning and scoring run inside the simulator's pipeline, overlapping the
-    rollouts of neighbouring chunks.
+    rollouts of neighbouring chunks. A gait with a ``planned`` entry for this
+    trial (the feasibility screen's, :func:`plan`) walks those targets
+    instead of being planned again: the same targets, computed once.
     """
     from zmpgait.gait.planners import make_planner
 
@@ -79,23 +90,65 @@ def evaluate_gaits(sim: Simulator, gaits: Sequence[GaitParams], seeds: Sequence[
                           speed_mm_s=m.speed_mm_s,
                           metrics={k: v for k, v in d.items() if k != "fitness_terms"})
 
-    factories = [functools.partial(make_planner, g, sim.robot) for g in gaits]
+    factories: list = [functools.partial(make_planner, g, sim.robot) for g in gaits]
+    for i, p in enumerate(planned or ()):
+        if p is not None and p.trial == trial:
+            factories[i] = p
     out = sim.run(factories, trial, seeds, post=score)
     return [Evaluation(-math.inf, False, r.reason) if isinstance(r, TrialFailure) else r
             for r in out]
 
 
-def plannable(gait: GaitParams, robot: RobotDescription, trial: TrialConfig) -> str:
-    """Why ``gait`` cannot be planned for ``trial`` (its own planner, every paw
-    target of every motion frame reachable), or ``""`` if it can; the check a
-    trial makes before its rollout, without the rollout."""
+def plan(gait: GaitParams, robot: RobotDescription,
+         trial: TrialConfig) -> tuple[str, PlannedTrial | None]:
+    """``gait`` planned for ``trial`` (its own planner, every paw target of
+    every motion frame reachable): ``("", the targets)``, or why it cannot be
+    and ``None``; the check a trial makes before its rollout, without the rollout."""
     from zmpgait.gait.planners import make_planner
 
     try:
-        trial_controls(make_planner(gait, robot), trial, robot.motion_frame)
+        planner = make_planner(gait, robot)
+        targets = trial_controls(planner, trial, robot.motion_frame)
     except ValueError as exc:  # InfeasibleGait, ParameterError
-        return str(exc)
-    return ""
+        return str(exc), None
+    return "", PlannedTrial(planner.pose, targets, trial)
+
+
+def plannable(gait: GaitParams, robot: RobotDescription, trial: TrialConfig) -> str:
+    """Why ``gait`` cannot be planned for ``trial``, or ``""`` if it can (:func:`plan`)."""
+    return plan(gait, robot, trial)[0]
+
+
+def _plan_key(gait: GaitParams) -> GaitParams:
+    """A gait as the screen's plans are looked up: its parameters, not its name
+    (the GA names a candidate only once it joins the population)."""
+    return dataclasses.replace(gait, name="")
+
+
+class PlanCache:
+    """The feasibility screen's plans, kept until the next evaluation takes them.
+
+    An evaluator's :meth:`plannable` stores each plan it made; its
+    :meth:`evaluate` hands them to the trials of the same gaits and forgets
+    them all, so a plan lives for one GA round at most.
+    """
+
+    def __init__(self) -> None:
+        self._plans: dict[GaitParams, PlannedTrial] = {}
+
+    def keep(self, gaits: Sequence[GaitParams],
+             results: Sequence[tuple[str, PlannedTrial | None]]) -> list[str]:
+        """Store the plans of ``results`` (from :func:`plan`); return the reasons."""
+        for g, (_, p) in zip(gaits, results, strict=True):
+            if p is not None:
+                self._plans[_plan_key(g)] = p
+        return [why for why, _ in results]
+
+    def take(self, gaits: Sequence[GaitParams]) -> list[PlannedTrial | None]:
+        """The stored plan of each gait (None: not screened), and forget all."""
+        out = [self._plans.get(_plan_key(g)) for g in gaits] if self._plans else [None] * len(gaits)
+        self._plans = {}
+        return out
 
 
 class Evaluator(Protocol):
@@ -111,27 +164,37 @@ class Evaluator(Protocol):
     def close(self) -> None: ...
 
 
-def trial_simulator(nthread: int, rand: RandomizationConfig | None = None) -> Simulator:
+def trial_simulator(nthread: int, rand: RandomizationConfig | None = None,
+                    physics: str = "c") -> Simulator:
     """The simulator of a backend: plain, or randomising every trial from its seed
-    (:class:`~zmpgait.randomize.RandomizedSimulator`) when ``rand`` is given."""
+    (:class:`~zmpgait.randomize.RandomizedSimulator`) when ``rand`` is given;
+    ``physics`` "c" (MuJoCo's C rollout) or "warp" (one MuJoCo Warp batch)."""
+    if physics == "warp":
+        from zmpgait.randomize import RandomizedWarpSimulator
+        from zmpgait.sim.warp_rollout import WarpSimulator
+
+        return WarpSimulator() if rand is None else RandomizedWarpSimulator(rand)
     if rand is None:
         return Simulator(nthread=nthread)
     return RandomizedSimulator(rand, nthread=nthread)
 
 
 class SimulatorEvaluator:
-    """The ``serial`` (nthread 0) and ``threaded`` (nthread > 1) backends."""
+    """The ``serial`` (nthread 0), ``threaded`` (nthread > 1) and ``warp``
+    (``physics="warp"``) backends."""
 
     def __init__(self, trial: TrialConfig, metrics: MetricsConfig, nthread: int,
-                 rand: RandomizationConfig | None = None) -> None:
+                 rand: RandomizationConfig | None = None, physics: str = "c") -> None:
         self.trial, self.metrics = trial, metrics
-        self.sim = trial_simulator(nthread, rand)
+        self.sim = trial_simulator(nthread, rand, physics)
+        self.plans = PlanCache()
 
     def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
-        return evaluate_gaits(self.sim, gaits, seeds, self.trial, self.metrics)
+        return evaluate_gaits(self.sim, gaits, seeds, self.trial, self.metrics,
+                              self.plans.take(gaits))
 
     def plannable(self, gaits: Sequence[GaitParams]) -> list[str]:
-        return [plannable(g, self.sim.robot, self.trial) for g in gaits]
+        return self.plans.keep(gaits, [plan(g, self.sim.robot, self.trial) for g in gaits])
 
     def close(self) -> None:
         self.sim.close()
@@ -174,14 +237,15 @@ def _worker_init(parent: int, trial: TrialConfig, metrics: MetricsConfig,
     _WORKER["trial"], _WORKER["metrics"] = trial, metrics
 
 
-def _worker_evaluate(gaits: list[GaitParams], seeds: list[int]) -> list[Evaluation]:
+def _worker_evaluate(gaits: list[GaitParams], seeds: list[int],
+                     planned: list[PlannedTrial | None]) -> list[Evaluation]:
     return evaluate_gaits(_WORKER["sim"], gaits, seeds,  # type: ignore[arg-type]
-                          _WORKER["trial"], _WORKER["metrics"])  # type: ignore[arg-type]
+                          _WORKER["trial"], _WORKER["metrics"], planned)  # type: ignore[arg-type]
 
 
-def _worker_plannable(gaits: list[GaitParams]) -> list[str]:
+def _worker_plan(gaits: list[GaitParams]) -> list[tuple[str, PlannedTrial | None]]:
     robot = _WORKER["sim"].robot  # type: ignore[attr-defined]
-    return [plannable(g, robot, _WORKER["trial"]) for g in gaits]  # type: ignore[arg-type]
+    return [plan(g, robot, _WORKER["trial"]) for g in gaits]  # type: ignore[arg-type]
 
 
 class ProcessEvaluator:
@@ -199,6 +263,7 @@ class ProcessEvaluator:
         self.workers = max(1, workers)
         self.trial, self.metrics, self.rand = trial, metrics, rand
         self.restarts = 0
+        self.plans = PlanCache()
         self.pool = self._new_pool()
 
     def _new_pool(self) -> ProcessPoolExecutor:
@@ -213,10 +278,10 @@ class ProcessEvaluator:
         return pool
 
     def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
-        return self._map(_worker_evaluate, gaits, seeds)
+        return self._map(_worker_evaluate, gaits, seeds, self.plans.take(gaits))
 
     def plannable(self, gaits: Sequence[GaitParams]) -> list[str]:
-        return self._map(_worker_plannable, gaits)
+        return self.plans.keep(gaits, self._map(_worker_plan, gaits))
 
     def _map(self, fn, *columns: Sequence) -> list:
         """``fn`` over contiguous shares of ``columns``, one share per worker,
@@ -281,4 +346,9 @@ def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
         from zmpgait.evolution.ray_backend import RayEvaluator
 
         return RayEvaluator(trial, metrics, workers=threads, address=address, rand=rand)
+    if name == "warp":
+        from zmpgait.sim.warp_rollout import require_warp
+
+        require_warp("run.evaluator = 'warp'")
+        return SimulatorEvaluator(trial, metrics, nthread=0, rand=rand, physics="warp")
     raise ParameterError(f"run.evaluator = {name!r} is unknown; allowed: {', '.join(EVALUATORS)}")

@@ -34,9 +34,11 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import importlib
 import json
 import math
 import os
+import threading
 import time
 import tomllib
 from collections.abc import Callable
@@ -570,6 +572,7 @@ class Evolution:
             evaluator = ObjectiveEvaluator(evaluator, cfg.objective)
         self.phase_s["setup"] += time.perf_counter() - t_setup
         self._evaluator = evaluator
+        preload("zmpgait.plots", "zmpgait.evolution.check")
         try:
             try:
                 while not self.ga.done:
@@ -733,6 +736,19 @@ def _count_invalid(path: Path) -> dict[str, int]:
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 """Formats of the learning-curve figure."""
+
+
+def preload(*modules: str) -> None:
+    """Import ``modules`` on a background thread: the end of a run needs them
+    (the learning curve's matplotlib takes 0.5-1 s to import) and the parent
+    mostly waits on its evaluator meanwhile. A module that fails to import is
+    left to the import that needs it, which says why."""
+    def load() -> None:
+        for name in modules:
+            with contextlib.suppress(Exception):
+                importlib.import_module(name)
+
+    threading.Thread(target=load, name="preload", daemon=True).start()
 
 
 def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
