@@ -103,6 +103,7 @@ def test_bench_json_keys():
     # one round: the per-round ratio is the ratio of the two throughputs
     assert d["single_vs_bare"] == pytest.approx(d["trial_steps_per_s"] / d["bare_steps_per_s"])
     assert d["batch_vs_single"] == pytest.approx(d["batch_steps_per_s"] / d["trial_steps_per_s"])
+    assert d["batch_vs_rollout"] == pytest.approx(d["batch_vs_single"] / d["rollout_scaling"])
 
 
 def test_model_writes_loadable_mjcf(tmp_path):

@@ -41,6 +41,14 @@ from zmpgait.gait.presets import trot
 from zmpgait.metrics import MetricsConfig, measure
 from zmpgait.sim.trial import Simulator, TrialConfig
 
+SINGLE_VS_BARE = 0.95
+"""Target: one trial through the runner (planning, IK, rollout, trace, metrics)
+at least this share of a bare ``mj_step`` loop's throughput."""
+
+BATCH_VS_ROLLOUT = 0.9
+"""Target: the threaded batch's speed-up over one trial at least this share of
+the C rollouts' own speed-up on the same threads."""
+
 
 @dataclass(frozen=True)
 class BenchResult:
@@ -59,6 +67,12 @@ class BenchResult:
     casing_cost: float = float("nan")
     condim6_cost: float = float("nan")
 
+    @property
+    def batch_vs_rollout(self) -> float:
+        """The batch's scaling over one trial as a share of the C rollouts' own
+        scaling on the same threads (1: the runner scales as the bare C does)."""
+        return self.batch_vs_single / self.rollout_scaling
+
     def as_dict(self) -> dict[str, float | int]:
         return {
             "casing_cost": self.casing_cost,
@@ -70,6 +84,7 @@ class BenchResult:
             "single_vs_bare": self.single_vs_bare,
             "batch_vs_single": self.batch_vs_single,
             "rollout_scaling": self.rollout_scaling,
+            "batch_vs_rollout": self.batch_vs_rollout,
             "batch_trials": self.batch_trials,
             "threads": self.threads,
             "repeats": self.repeats,
@@ -205,8 +220,11 @@ def format_bench(r: BenchResult) -> str:
                  f"{r.rollout_scaling:.2f} x")
     lines.append(f"cost per step, same states: lower-leg casings {r.casing_cost:.2f} x, "
                  f"condim 6 instead of 3 {r.condim6_cost:.2f} x")
-    lines.append(f"targets: single/bare >= 0.90 ({'met' if r.single_vs_bare >= 0.9 else 'MISSED'})"
-                 f", batch/single >= 1.80 ({'met' if r.batch_vs_single >= 1.8 else 'MISSED'})")
+    single = "met" if r.single_vs_bare >= SINGLE_VS_BARE else "MISSED"
+    batch = "met" if r.batch_vs_rollout >= BATCH_VS_ROLLOUT else "MISSED"
+    lines.append(f"targets: single/bare >= {SINGLE_VS_BARE:.2f} ({single}), batch scaling / "
+                 f"C rollout scaling = {r.batch_vs_rollout:.2f} >= {BATCH_VS_ROLLOUT:.2f} "
+                 f"({batch})")
     return "\n".join(lines)
 
 
@@ -224,10 +242,15 @@ class EvolveBenchResult:
     eval_vs_bare: float
     evaluator: str
     baseline: str = ""
-    """An evaluator timed in the same rounds for comparison (``process`` beside ``ray``)."""
+    """An evaluator timed in the same rounds for comparison (``process`` beside
+    ``ray`` and ``warp``)."""
     baseline_trials_per_s: float = float("nan")
     vs_baseline: float = float("nan")
     """Median of the per-round ratios evaluator / baseline (trials/s)."""
+    agreement: dict[str, object] | None = None
+    """With ``warp``: :func:`agreement` of its last round with the C baseline's."""
+    device: str = ""
+    """Where ``warp`` ran (a GPU, or Warp's CPU device)."""
 
     @property
     def seconds_per_1000_trials(self) -> float:
@@ -244,7 +267,8 @@ class EvolveBenchResult:
                 **({"baseline": self.baseline,
                     "baseline_trials_per_s": self.baseline_trials_per_s,
                     "vs_baseline": self.vs_baseline,
-                    f"vs_{self.baseline}": self.vs_baseline} if self.baseline else {})}
+                    f"vs_{self.baseline}": self.vs_baseline} if self.baseline else {}),
+                **({"device": self.device, **self.agreement} if self.agreement else {})}
 
 
 def bench_population(trials: int) -> tuple[list, list[int]]:
@@ -266,6 +290,39 @@ def check_walked(evaluations: list, duration: float) -> None:
     if bad is not None:
         raise ParameterError(f"--duration {duration:g}: the benchmark's gaits do not all "
                              f"walk in trials this short ({bad.reason}); give at least 1 s")
+
+
+AGREEMENT = {"speed": ("speed_mm_s", 0.01), "accel_change": ("accel_change", 0.05)}
+"""How close the warp evaluator's population means must be to the C backend's
+(relative): the trial-to-trial noise of a 10-s trial, not its precision."""
+
+
+def agreement(warp: list, c: list) -> dict[str, object]:
+    """Whether a warp evaluation agrees with the C backend's on the same trials.
+
+    They agree when the same trials are valid (none falls in one and walks in
+    the other) and, over the trials valid in both, the mean speed is within 1 %
+    and the mean σ (``accel_change``) within 5 % (:data:`AGREEMENT`). The
+    per-trial relative differences are reported beside: single precision
+    drifts a walk apart over seconds, as any perturbation does.
+    """
+    same = [a.valid == b.valid for a, b in zip(warp, c, strict=True)]
+    both = [(a, b) for a, b in zip(warp, c, strict=True) if a.valid and b.valid]
+    out: dict[str, object] = {"same_validity": all(same),
+                              "validity_mismatches": same.count(False),
+                              "trials_compared": len(both)}
+    ok = all(same) and bool(both)
+    for key, (metric, tol) in AGREEMENT.items():
+        x = np.array([a.metrics[metric] for a, _ in both])
+        y = np.array([b.metrics[metric] for _, b in both])
+        rel = float(abs(x.mean() / y.mean() - 1.0)) if both else float("nan")
+        per = np.abs(x / y - 1.0) if both else np.array([np.nan])
+        out[f"{key}_mean_rel_diff"] = rel
+        out[f"{key}_trial_rel_diff_median"] = float(np.median(per))
+        out[f"{key}_trial_rel_diff_max"] = float(per.max())
+        ok = ok and rel <= tol
+    out["agrees_with_c"] = ok
+    return out
 
 
 def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | None = None,
@@ -295,7 +352,7 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
     cfg = TrialConfig(duration=duration)
     gaits, seeds = bench_population(trials)
     name = evaluator or EvolveConfig().run.evaluator
-    baseline = "process" if name == "ray" else ""
+    baseline = "process" if name in ("ray", "warp") else ""
     evaluators = {name: make_evaluator(name, cfg, EvolveConfig().metrics, threads)}
     with Simulator(nthread=0) as single:
         planner = ZmpTrot(zmp_trot(), single.robot)
@@ -322,11 +379,14 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
             w.join()
         return trials * steps / (time.perf_counter() - t0)
 
+    last: dict[str, list] = {}
+
     def evaluate(which: str = name) -> tuple[float, float]:
         t0 = time.perf_counter()
         out = evaluators[which].evaluate(gaits, seeds)
         wall = time.perf_counter() - t0
         check_walked(out, duration)
+        last[which] = out
         return trials / wall, trials * steps / wall
 
     try:
@@ -347,6 +407,11 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
     finally:
         for ev in evaluators.values():
             ev.close()
+    device = ""
+    if name == "warp":
+        from zmpgait.sim.warp_rollout import warp_device_name
+
+        device = warp_device_name()
     return EvolveBenchResult(
         trials=trials, steps_per_trial=steps, threads=threads, repeats=repeats,
         trials_per_s=statistics.median(r[0] for r in rows),
@@ -358,6 +423,8 @@ def run_evolve_bench(duration: float = 10.0, repeats: int = 5, threads: int | No
         baseline_trials_per_s=statistics.median(base) if base else float("nan"),
         vs_baseline=(statistics.median(r[0] / b for r, b in zip(rows, base, strict=True))
                      if base else float("nan")),
+        agreement=agreement(last["warp"], last["process"]) if name == "warp" else None,
+        device=device,
     )
 
 
@@ -369,6 +436,14 @@ def format_evolve_bench(r: EvolveBenchResult) -> str:
     beside = ([f"{f'evaluation ({r.baseline} evaluator)':34s}{base_sps:12,.0f} steps/s"
                f"  {r.baseline_trials_per_s:6.1f} trials/s  ({r.evaluator} / {r.baseline} "
                f"{r.vs_baseline:.2f}, same rounds)"] if r.baseline else [])
+    a = r.agreement
+    agree = ([f"{'warp on':34s}{r.device}",
+              f"{'agrees with C':34s}{'yes' if a['agrees_with_c'] else 'NO'}: same trials "
+              f"valid {'yes' if a['same_validity'] else 'no'}, mean speed "
+              f"{100 * a['speed_mean_rel_diff']:.2f} % apart (<= 1 %), mean sigma "
+              f"{100 * a['accel_change_mean_rel_diff']:.2f} % (<= 5 %); per trial, median "
+              f"{100 * a['speed_trial_rel_diff_median']:.2f} % and "
+              f"{100 * a['accel_change_trial_rel_diff_median']:.2f} %"] if a else [])
     return "\n".join([
         f"population of {r.trials} trials x {r.steps_per_trial} steps on {r.threads} threads, "
         f"medians of {r.repeats} rounds",
@@ -378,4 +453,5 @@ def format_evolve_bench(r: EvolveBenchResult) -> str:
         f"{'bare mj_step loops, all cores':34s}{r.bare_steps_per_s:12,.0f} steps/s",
         f"{'1000 trials take':34s}{r.seconds_per_1000_trials:12.1f} s  (target < 90 s: {met})",
         f"{'evaluation / bare':34s}{r.eval_vs_bare:12.2f}    (target >= 0.90: {met2})",
+        *agree,
     ])

@@ -49,7 +49,8 @@ JsonOut = Annotated[bool, typer.Option(
     "--json", help="print the result as one JSON object instead of the summary")]
 EvaluatorOpt = Annotated[str | None, typer.Option(
     help="the evolutions' backend: process, threaded, serial or ray (all give the same "
-         "fitnesses)  [default: process]")]
+         "fitnesses), or warp (one MuJoCo Warp batch; agrees within the trial noise)  "
+         "[default: process]")]
 AddressOpt = Annotated[str | None, typer.Option(
     help="with --evaluator ray: the Ray cluster, HEAD:6379  [default: a local Ray]")]
 
@@ -246,7 +247,8 @@ def evolve(
     seed: Annotated[int | None, typer.Option(
         help="seed of the GA and the trials  [default: 0, or --config\'s]")] = None,
     evaluator: Annotated[str | None, typer.Option(
-        help="process, threaded, serial or ray  [default: process, or --config\'s]")] = None,
+        help="process, threaded, serial, ray or warp  [default: process, or --config\'s]"
+    )] = None,
     address: Annotated[str | None, typer.Option(
         help="with --evaluator ray: the Ray cluster, HEAD:6379  [default: a local Ray]"
     )] = None,
@@ -775,7 +777,7 @@ def experiment_robust(
         min=1, help="GA seeds SEED..SEED+N-1, one pair each in OUT/seedN, compared across "
                     "seeds")] = 1,
     evaluator: Annotated[str, typer.Option(
-        help="the evolutions' backend: process, threaded, serial or ray")] = "process",
+        help="the evolutions' backend: process, threaded, serial, ray or warp")] = "process",
     threads: Annotated[int, typer.Option(min=0, help="cores of the evolutions (0: all)")] = 0,
     smoke: Annotated[bool, typer.Option(help="tiny settings (a test, not a result)")] = False,
     json_out: JsonOut = False,
@@ -901,8 +903,11 @@ def bench(
     duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
     threads: Annotated[int | None, typer.Option(help="batch threads (default: all cores)")] = None,
     evaluator: Annotated[str | None, typer.Option(
-        help="with --evolve: process, threaded, serial or ray (default: evolve's; ray is "
-             "measured next to process)")] = None,
+        help="with --evolve: process, threaded, serial, ray or warp (default: evolve's; "
+             "ray and warp are measured next to process, warp's agreement with it too)")] = None,
+    trials: Annotated[int | None, typer.Option(
+        min=1, help="with --evolve: trials per population (warp: worlds per batch)  "
+                    "[default: 16 per thread]")] = None,
     main_job: Annotated[bool, typer.Option(
         "--main-job", help="time the phases of the main job (make evolve: evolution, plot, "
         "video) in fresh processes; --repeats runs (use 3)")] = False,
@@ -939,9 +944,11 @@ def bench(
     with user_errors():
         if evolve_bench:
             r = b.run_evolve_bench(duration=duration, repeats=repeats, threads=threads,
-                                   evaluator=evaluator)
+                                   evaluator=evaluator, trials=trials)
             text = b.format_evolve_bench(r)
         else:
+            if trials is not None:
+                raise ParameterError(f"--trials {trials} is for --evolve")
             r = b.run_bench(duration=duration, repeats=repeats, threads=threads)
             text = b.format_bench(r)
     typer.echo(strict_json(r.as_dict()) if json_out else text)

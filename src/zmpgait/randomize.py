@@ -60,6 +60,7 @@ from zmpgait.errors import ParameterError
 from zmpgait.robot.ers7 import JOINTS, RobotDescription, ServoModel
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Planner, Simulator, TrialConfig
+from zmpgait.sim.warp_rollout import WarpSimulator
 from zmpgait.world import World
 
 TAG = 0x52414E44  # "RAND": keeps these streams apart from the trial's other seeded draws
@@ -340,3 +341,9 @@ class RandomizedSimulator(Simulator):
         return super().run(planners, cfg, seeds, post=noisy,
                            worlds=trial_worlds,  # type: ignore[arg-type]
                            last_qpos=last_qpos)
+
+
+class RandomizedWarpSimulator(WarpSimulator, RandomizedSimulator):
+    """A :class:`RandomizedSimulator` whose trials run as one MuJoCo Warp batch
+    (:class:`~zmpgait.sim.warp_rollout.WarpSimulator`): each trial's robot
+    becomes one world's fields of a single Warp model."""
