@@ -98,7 +98,8 @@ def test_bench_json_keys():
     assert res.exit_code == 0, res.output
     d = json.loads(res.stdout)
     for key in ("bare_steps_per_s", "trial_steps_per_s", "batch_steps_per_s",
-                "single_vs_bare", "batch_vs_single", "casing_cost", "condim6_cost"):
+                "single_vs_bare", "batch_vs_single", "casing_cost", "condim6_cost",
+                "islands_cost", "batch_vs_rollout"):
         assert d[key] > 0
     # one round: the per-round ratio is the ratio of the two throughputs
     assert d["single_vs_bare"] == pytest.approx(d["trial_steps_per_s"] / d["bare_steps_per_s"])
@@ -205,3 +206,17 @@ def test_every_evolving_experiment_takes_the_evaluator(tmp_path):
     for genome in ("zmp", "kinematic"):
         conf = (tmp_path / "learn" / f"{genome}-seed0" / "config.toml").read_text()
         assert 'evaluator = "serial"' in conf
+
+
+@pytest.mark.e2e
+def test_main_job_bench_splits_the_wall_time_into_its_phases():
+    from zmpgait.bench_mainjob import PHASES, format_main_job, run_main_job_bench
+
+    r = run_main_job_bench(repeats=1, video=False,
+                           extra=["--generations", "1", "--population", "4"])
+    row = r.rounds[0]
+    assert sum(row[k] for k in PHASES) == pytest.approx(row["total"])
+    assert row["evaluation"] > 0 and row["video"] == 0 and r.trials == row["trials"] > 4
+    assert r.total_vs_evaluation == pytest.approx(row["total"] / row["evaluation"])
+    assert r.without_video_vs_evaluation == pytest.approx(r.total_vs_evaluation)
+    assert "target <= 1.2" in format_main_job(r)

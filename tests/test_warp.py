@@ -142,3 +142,19 @@ def test_bench_evolve_warp_reports_its_agreement():
     assert out["evaluator"] == "warp" and out["baseline"] == "process"
     assert out["agrees_with_c"] is True and out["trials_compared"] == 4
     assert out["device"].startswith(("cpu", "cuda"))
+
+
+@pytest.mark.e2e
+def test_evolve_runs_on_the_warp_evaluator(tmp_path):
+    from typer.testing import CliRunner
+
+    from zmpgait.cli import app
+
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["evolve", "--evaluator", "warp", "--generations", "1",
+                                 "--population", "4", "--out", str(out), "--json",
+                                 "--no-progress"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.output)
+    assert s["trials"] > 4 and s["best_fitness"] >= s["seed_fitness"]  # elitist
+    assert (out / "best_gait.toml").is_file() and s["check"]["falls"] == 0

@@ -18,9 +18,12 @@ a slow spell of a shared machine cancels out of its ratios).
 - the casings' cost: the states of one trial replayed through ``mj_forward``
   (collision detection, constraints, sensors) on the model and on a copy with
   the lower-leg casings' collisions (forearms, shins, toes) switched off, and
-  on a copy with ``condim = 3`` contacts instead of 6; the same states in all
-  three, so ``casing_cost`` and ``condim6_cost`` (time with / time without)
-  are what those geoms and the rolling and torsional friction cost per step.
+  on a copy with ``condim = 3`` contacts instead of 6, and on a copy with
+  MuJoCo's island decomposition and midphase on (the flat world turns both
+  off); the same states in all four, so ``casing_cost`` and ``condim6_cost``
+  (time with / time without) are what those geoms and the rolling and
+  torsional friction cost per step, ``islands_cost`` what the two switches
+  would cost.
 """
 
 from __future__ import annotations
@@ -66,6 +69,12 @@ class BenchResult:
     repeats: int
     casing_cost: float = float("nan")
     condim6_cost: float = float("nan")
+    python_ms_per_trial: float = float("nan")
+    """Time of one trial outside its C rollout [ms]: planning, IK, initial
+    state, trace and metrics (single trials, no overlap)."""
+    islands_cost: float = float("nan")
+    """Time per step with MuJoCo's island decomposition and midphase on over
+    the flat world's model (both off: bit-identical trials, zmpgait.world)."""
 
     @property
     def batch_vs_rollout(self) -> float:
@@ -77,6 +86,8 @@ class BenchResult:
         return {
             "casing_cost": self.casing_cost,
             "condim6_cost": self.condim6_cost,
+            "islands_cost": self.islands_cost,
+            "python_ms_per_trial": self.python_ms_per_trial,
             "steps_per_trial": self.steps_per_trial,
             "bare_steps_per_s": self.bare_steps_per_s,
             "trial_steps_per_s": self.trial_steps_per_s,
@@ -123,7 +134,9 @@ def run_bench(duration: float = 10.0, repeats: int = 9, threads: int | None = No
         names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) or ""
                  for i in range(m.ngeom)]
         casings = [i for i, n in enumerate(names) if n.endswith(("_forearm", "_shin", "_toes"))]
-        no_casing, condim3 = copy.copy(m), copy.copy(m)
+        no_casing, condim3, islands = copy.copy(m), copy.copy(m), copy.copy(m)
+        islands.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ISLAND
+                                         | mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
         no_casing.geom_contype[casings] = 0
         no_casing.geom_conaffinity[casings] = 0
         condim3.geom_condim[:] = np.minimum(condim3.geom_condim, 3)
@@ -142,12 +155,25 @@ def run_bench(duration: float = 10.0, repeats: int = 9, threads: int | None = No
                 mujoco.mj_forward(model, data)
             return time.perf_counter() - t0
 
+        rolled = [0.0]  # the single runner's time in its C rollouts [s]
+        c_rollout = single._rollout
+
+        def timed_rollout(*args: object) -> None:
+            t0 = time.perf_counter()
+            c_rollout(*args)  # type: ignore[arg-type]
+            rolled[0] += time.perf_counter() - t0
+
+        single._rollout = timed_rollout  # type: ignore[method-assign]
+
         def trial() -> float:
+            rolled[0] = 0.0
             t0 = time.perf_counter()
             for _ in range(per_round):
                 tr = single.run_one(KinematicTrot(gait, single.robot), cfg)
                 measure(tr, gait.timing.period, mcfg)
-            return per_round * steps / (time.perf_counter() - t0)
+            wall = time.perf_counter() - t0
+            runs["python_ms"].append(1e3 * (wall - rolled[0]) / per_round)
+            return per_round * steps / wall
 
         def batched() -> float:
             t0 = time.perf_counter()
@@ -170,16 +196,18 @@ def run_bench(duration: float = 10.0, repeats: int = 9, threads: int | None = No
                              sensordata=outs[1])
                 return batch_trials * steps / (time.perf_counter() - t0)
 
+        runs: dict[str, list[float]] = {"python_ms": []}
         bare(), trial(), batched(), raw(0), raw(threads), forward(m)  # warm-up
-        runs: dict[str, list[float]] = {"bare": [], "trial": [], "batch": [], "raw1": [],
+        runs.update({"bare": [], "trial": [], "batch": [], "raw1": [],
                                         "rawn": [], "fwd": [], "fwd_no_casing": [],
-                                        "fwd_condim3": []}
+                                        "fwd_condim3": [], "fwd_islands": [], "python_ms": []})
         for _ in range(repeats):
             runs["batch"].append(batched())
             runs["bare"].append(bare())
             runs["fwd"].append(forward(m))
             runs["fwd_no_casing"].append(forward(no_casing))
             runs["fwd_condim3"].append(forward(condim3))
+            runs["fwd_islands"].append(forward(islands))
             runs["trial"].append(trial())
             runs["raw1"].append(raw(0))
             runs["rawn"].append(raw(threads))
@@ -201,6 +229,9 @@ def run_bench(duration: float = 10.0, repeats: int = 9, threads: int | None = No
             a / b for a, b in zip(runs["fwd"], runs["fwd_no_casing"], strict=True)),
         condim6_cost=statistics.median(
             a / b for a, b in zip(runs["fwd"], runs["fwd_condim3"], strict=True)),
+        python_ms_per_trial=med["python_ms"],
+        islands_cost=statistics.median(
+            a / b for a, b in zip(runs["fwd_islands"], runs["fwd"], strict=True)),
     )
 
 
@@ -209,17 +240,20 @@ def format_bench(r: BenchResult) -> str:
     rows = [
         ("bare mj_step loop", r.bare_steps_per_s, ""),
         ("one trial (runner)", r.trial_steps_per_s, f"{r.single_vs_bare:.2f} x bare"),
+        (f"  of which outside the C rollout: {r.python_ms_per_trial:.1f} ms a trial", None, ""),
         (f"batch of {r.batch_trials} on {r.threads} threads", r.batch_steps_per_s,
          f"{r.batch_vs_single:.2f} x single"),
     ]
     lines = [f"{r.steps_per_trial} physics steps per trial, medians of {r.repeats} rounds"
              " (ratios: medians of per-round ratios)",
              f"{'':34s}{'steps/s':>12s}  ratio"]
-    lines += [f"{name:34s}{sps:12,.0f}  {ratio}" for name, sps, ratio in rows]
+    lines += [f"{name:34s}{sps:12,.0f}  {ratio}" if sps is not None else name
+              for name, sps, ratio in rows]
     lines.append(f"{'ceiling: C rollouts alone, all vs one thread':44s}  "
                  f"{r.rollout_scaling:.2f} x")
     lines.append(f"cost per step, same states: lower-leg casings {r.casing_cost:.2f} x, "
-                 f"condim 6 instead of 3 {r.condim6_cost:.2f} x")
+                 f"condim 6 instead of 3 {r.condim6_cost:.2f} x, islands and midphase on "
+                 f"{r.islands_cost:.2f} x")
     single = "met" if r.single_vs_bare >= SINGLE_VS_BARE else "MISSED"
     batch = "met" if r.batch_vs_rollout >= BATCH_VS_ROLLOUT else "MISSED"
     lines.append(f"targets: single/bare >= {SINGLE_VS_BARE:.2f} ({single}), batch scaling / "

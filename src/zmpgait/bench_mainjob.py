@@ -14,7 +14,9 @@ round, and splits its wall time, measured from outside, into phases:
 - other: the rest of the command (config, run folder, summary).
 
 ``total_vs_evaluation`` is the wall time over the evaluation time, the
-figure the main job is held to (at most 1.3); medians over rounds.
+figure the main job is held to (:data:`TARGET`); medians over rounds.
+``without_video_vs_evaluation`` is the same ratio less the video's phase (what
+``zmpgait evolve`` without ``--video`` comes to).
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ from pathlib import Path
 
 from zmpgait.errors import ZmpgaitError
 
+TARGET = 1.2
+"""The most the main job's wall time may be over its evaluation's."""
+
 PHASES = ("startup", "setup", "evaluation", "ga_and_logs", "check", "plot", "video", "other")
 
 
@@ -43,6 +48,7 @@ class MainJobResult:
     rounds: list[dict[str, float]]
     trials: int
     video: bool
+    without_video_vs_evaluation: float = float("nan")
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -79,8 +85,9 @@ def run_main_job_bench(repeats: int = 3, video: bool = True,
             rounds.append(_round(Path(tmp) / "run", video, extra or []))
     med = {k: statistics.median(r[k] for r in rounds) for k in PHASES}
     ratio = statistics.median(r["total"] / r["evaluation"] for r in rounds)
+    bare = statistics.median((r["total"] - r["video"]) / r["evaluation"] for r in rounds)
     return MainJobResult(med, statistics.median(r["total"] for r in rounds), ratio, rounds,
-                         int(rounds[0]["trials"]), video)
+                         int(rounds[0]["trials"]), video, bare)
 
 
 def format_main_job(r: MainJobResult) -> str:
@@ -95,5 +102,9 @@ def format_main_job(r: MainJobResult) -> str:
         v = r.phases_s[k]
         lines.append(f"  {names[k]:28s} {v:7.2f} s  {100 * v / r.total_s:5.1f} %")
     lines.append(f"  {'total':28s} {r.total_s:7.2f} s")
-    lines.append(f"total / evaluation: {r.total_vs_evaluation:.2f} (median of the runs' ratios)")
+    met = "met" if r.total_vs_evaluation <= TARGET else "MISSED"
+    lines.append(f"total / evaluation: {r.total_vs_evaluation:.2f} (median of the runs' ratios; "
+                 f"target <= {TARGET}: {met})")
+    if r.video:
+        lines.append(f"without the video: {r.without_video_vs_evaluation:.2f}")
     return "\n".join(lines)
