@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import importlib.util
 from typing import Any
 
@@ -129,26 +130,24 @@ class WarpSimulator(Simulator):
     def _rollout(self, models: mujoco.MjModel | list[mujoco.MjModel], x0: NDArray,
                  ctrl: NDArray, state: NDArray, sensordata: NDArray) -> None:
         each = models if isinstance(models, list) else [models] * len(x0)
-        for rows, batch_models in self._groups(each):
+        groups = self._groups(each)
+        if len(groups) == 1:  # the usual case: straight into the caller's arrays
+            self._run_batch(groups[0][1], x0, ctrl, state, sensordata)
+            return
+        for rows, batch_models in groups:
             sub = np.asarray(rows)
             st, sd = state[sub], sensordata[sub]
             self._run_batch(batch_models, x0[sub], ctrl[sub], st, sd)
             state[sub], sensordata[sub] = st, sd
 
     def _groups(self, models: list[mujoco.MjModel]) -> list[tuple[list[int], list]]:
-        """Trials that can share one Warp model (per-world fields): all, unless
-        their models differ in a field MuJoCo Warp cannot batch."""
+        """Trials that can share one Warp model: all of them when their models
+        differ only in fields MuJoCo Warp lets vary per world, else one batch
+        per distinct model."""
         distinct: dict[int, mujoco.MjModel] = {}
         for m in models:
             distinct.setdefault(id(m), m)
-        if len(distinct) == 1:
-            return [(list(range(len(models))), models)]
-        ref = next(iter(distinct.values()))
-        sleeps = bool(ref.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
-        fields = [f for f in _unbatchable_fields() if sleeps or f not in SLEEP_ONLY]
-        fixed = [f for f in fields if any(
-            not np.array_equal(getattr(m, f), getattr(ref, f)) for m in distinct.values())]
-        if not fixed:
+        if all(f in _per_world_fields() for f in _differing(list(distinct.values()))):
             return [(list(range(len(models))), models)]
         groups: dict[int, list[int]] = {}
         for i, m in enumerate(models):
@@ -159,19 +158,17 @@ class WarpSimulator(Simulator):
         """One Warp model for ``models``: the fields in which they differ per world."""
         import mujoco_warp as mjw
 
-        ref = models[0]
-        differ = [] if all(m is ref for m in models) else [
-            f for f in _batchable_fields()
-            if any(not np.array_equal(getattr(m, f), getattr(ref, f)) for m in models)]
+        differ = _differing(models)
         # The midphase switch is a C performance option that MuJoCo Warp does not
         # take (its collision pipeline is its own): on for Warp, same physics.
-        host = copy.copy(ref)
+        host = copy.copy(models[0])
         host.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
         wm = mjw.put_model(host, batch_sizes={f: len(models) for f in differ})
         for f in differ:
             target = getattr(wm, f)
-            values = np.stack([getattr(m, f) for m in models]).astype(np.float32)
-            target.assign(values.reshape(target.numpy().shape))
+            here = target.numpy()
+            values = np.stack([getattr(m, f) for m in models])
+            target.assign(values.reshape(here.shape).astype(here.dtype))
         return wm
 
     def _batch(self, models: list[mujoco.MjModel], nframe: int) -> _Batch:
@@ -305,27 +302,38 @@ def _warp() -> Any:
 _STATE: dict[str, bool] = {}
 
 
-def _array_fields() -> dict[str, bool]:
-    """MuJoCo Warp's model array fields, each with whether it can vary per world."""
-    from mujoco_warp._src import types, warp_util
+@functools.cache
+def _per_world_fields() -> frozenset[str]:
+    """MuJoCo Warp's model fields that may differ per world (their array spec's
+    leading dimension is ``*``, as :func:`mujoco_warp.put_model`'s ``batch_sizes``
+    requires)."""
+    import mujoco_warp as mjw
 
-    out = {}
-    for f in dataclasses.fields(types.Model):
-        if warp_util.is_array_spec(f.type):
-            shape = getattr(f.type, "shape", ())
-            out[f.name] = bool(shape) and shape[0] == "*"
-    return out
-
-
-def _batchable_fields() -> list[str]:
-    model = mujoco.MjModel.from_xml_string("<mujoco/>")
-    return [f for f, batched in _array_fields().items() if batched and hasattr(model, f)]
+    out = set()
+    for f in dataclasses.fields(mjw.Model):
+        shape = getattr(f.type, "shape", None)
+        if isinstance(shape, tuple) and shape and shape[0] == "*":
+            out.add(f.name)
+    return frozenset(out)
 
 
-def _unbatchable_fields() -> list[str]:
-    model = mujoco.MjModel.from_xml_string("<mujoco/>")
-    return [f for f, batched in _array_fields().items() if not batched and hasattr(model, f)
-            and isinstance(getattr(model, f), np.ndarray)]
+@functools.cache
+def _model_arrays() -> tuple[str, ...]:
+    """The names of ``mujoco.MjModel``'s array fields."""
+    m = mujoco.MjModel.from_xml_string("<mujoco/>")
+    return tuple(n for n in dir(m) if not n.startswith("_")
+                 and isinstance(getattr(m, n, None), np.ndarray))
+
+
+def _differing(models: list[mujoco.MjModel]) -> list[str]:
+    """The array fields in which ``models`` differ (fields only sleeping bodies
+    use are left out where nothing sleeps)."""
+    ref = models[0]
+    if all(m is ref for m in models):
+        return []
+    sleeps = bool(ref.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+    return [f for f in _model_arrays() if (sleeps or f not in SLEEP_ONLY)
+            and any(not np.array_equal(getattr(m, f), getattr(ref, f)) for m in models[1:])]
 
 
 def warp_device_name(device: str | None = None) -> str:
