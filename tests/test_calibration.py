@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from zmpgait.calibration import CONSTANTS, LOO_TOLERANCE, TOLERANCE, identified_constants
 from zmpgait.cli import app
 from zmpgait.experiments.calibrate import CalibrationConfig, identify
 from zmpgait.gait.calibration_set import (
@@ -19,6 +18,7 @@ from zmpgait.gait.calibration_set import (
     calibration_set,
 )
 from zmpgait.gait.presets import preset, preset_names
+from zmpgait.sim.calibration import CONSTANTS, LOO_TOLERANCE, TOLERANCE, identified_constants
 
 runner = CliRunner()
 

@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from zmpgait.clearance import heights, swing_clearance, swing_phases
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import trot
+from zmpgait.measure.clearance import heights, swing_clearance, swing_phases
 from zmpgait.robot.ers7 import LEGS
 from zmpgait.sim.trial import Simulator, TrialConfig
 

@@ -139,7 +139,7 @@ def test_video_renders_moving_frames(tmp_path):
 
 def test_video_without_gl_names_the_libraries(tmp_path, monkeypatch):
     # Every backend's child fails as it does without the system library.
-    from zmpgait.render import video as v
+    from zmpgait.outputs.render import video as v
 
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     monkeypatch.setattr(v, "WORKER", [sys.executable, "-c", (
@@ -210,7 +210,7 @@ def test_every_evolving_experiment_takes_the_evaluator(tmp_path):
 
 @pytest.mark.e2e
 def test_main_job_bench_splits_the_wall_time_into_its_phases():
-    from zmpgait.bench_mainjob import PHASES, format_main_job, run_main_job_bench
+    from zmpgait.bench.mainjob import PHASES, format_main_job, run_main_job_bench
 
     r = run_main_job_bench(repeats=1, video=False,
                            extra=["--generations", "1", "--population", "4"])

@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from zmpgait.cli import app
 from zmpgait.evolution.genome import Genome
+from zmpgait.experiments.walk import resolve_gait, run_walk
 from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.kinematic import KinematicTrot, horizontal_to_body
 from zmpgait.gait.locus import leg_duty, leg_phase, stance_progress, stance_swing
@@ -17,9 +18,8 @@ from zmpgait.gait.params import Locus, ParameterError
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import PRESETS, trot
 from zmpgait.gait.zmp import ZmpTrot, sway_envelope
-from zmpgait.metrics import lateral_speed, turn_rate
+from zmpgait.measure.metrics import lateral_speed, turn_rate
 from zmpgait.sim.trial import TrialConfig
-from zmpgait.walking import resolve_gait, run_walk
 
 runner = CliRunner()
 

@@ -240,7 +240,7 @@ def _episode(env, seed, n=40):
 
 
 def test_randomised_episodes_walk_the_trials_robots():
-    from zmpgait.randomize import RandomizationConfig, RandomizedSimulator
+    from zmpgait.sim.randomize import RandomizationConfig, RandomizedSimulator
 
     rand = RandomizationConfig(servo_per_joint=True)
     env = ERS7WalkEnv(residual=True, max_seconds=1.0, randomize=rand)
@@ -275,7 +275,7 @@ def test_randomised_episodes_walk_the_trials_robots():
 
 
 def test_check_env_with_domain_randomisation():
-    from zmpgait.randomize import RandomizationConfig
+    from zmpgait.sim.randomize import RandomizationConfig
 
     assert _check_env_messages(residual=True, max_seconds=1.0,
                                randomize=RandomizationConfig()) == []

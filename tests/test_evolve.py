@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from tests.conftest import interrupt_after
 from zmpgait.cli import app
 from zmpgait.evolution.config import EvolveConfig, load_config
-from zmpgait.evolution.evaluate import make_evaluator
+from zmpgait.evolution.evaluators import make_evaluator
 from zmpgait.evolution.ga import ElitistGA, GAConfig, GAError
 from zmpgait.evolution.genome import Genome
 from zmpgait.evolution.run import Evolution, SeedCannotWalk

@@ -68,7 +68,7 @@ def test_learning_experiment_runs_both_genomes_and_keeps_their_best(tmp_path):
 @pytest.mark.e2e
 def test_terrain_experiment_tables_and_diameter_sweep(tmp_path):
     from zmpgait.experiments.terrain import TerrainConfig, run_terrain
-    from zmpgait.terrain import StickField
+    from zmpgait.sim.terrain import StickField
 
     cfg = TerrainConfig(speeds=(300.0,), trials=3, diameters=(2.0, 9.0), diameter_trials=2,
                         field=StickField(extent=800.0))
@@ -126,8 +126,8 @@ def test_topspeed_experiment_respects_its_limits(tmp_path):
 def test_paper_pipeline_at_smoke_scale_reports_every_claim(tmp_path):
     """`zmpgait paper` end to end at a tiny scale: every step's data, the report
     with the paper's numbers beside ours, and a verdict for each of the four claims."""
-    from zmpgait.experiments.paper import STEPS, PaperConfig, run_paper
-    from zmpgait.report import build_report
+    from zmpgait.outputs.paper import STEPS, PaperConfig, run_paper
+    from zmpgait.outputs.report import build_report
 
     rec = run_paper(PaperConfig(scale="smoke", videos=False), tmp_path)
     assert list(rec["steps"]) == list(STEPS) and rec["wall_s"] > 0
@@ -164,7 +164,7 @@ def test_paper_pipeline_at_smoke_scale_reports_every_claim(tmp_path):
 @pytest.mark.timeout(3600)
 def test_paper_scale_experiments(tmp_path):
     """The full scale of `make paper` (about half an hour): every step, the verdicts."""
-    from zmpgait.experiments.paper import PaperConfig, run_paper
+    from zmpgait.outputs.paper import PaperConfig, run_paper
 
     run_paper(PaperConfig(videos=False), tmp_path)
     d = json.loads((tmp_path / "learning" / "learning.json").read_text())

@@ -8,12 +8,13 @@ import pytest
 
 from zmpgait.gait.kinematic import KinematicTrot, horizontal_to_body
 from zmpgait.gait.params import GaitParams, Posture
-from zmpgait.gait.presets import PUBLISHED, _inverse_positive_quadratic, preset, trot
-from zmpgait.metrics import measure
+from zmpgait.gait.presets import PUBLISHED, preset, trot
+from zmpgait.gait.published import _inverse_positive_quadratic
+from zmpgait.measure.metrics import measure
 from zmpgait.robot.ers7 import LEGS
 from zmpgait.robot.kinematics import body_fk, body_ik, casing_bottom, leg_fk, leg_ik
 from zmpgait.sim.trial import TrialConfig
-from zmpgait.world import build_model
+from zmpgait.sim.world import build_model
 from zmpgait.zmp.polygon import FOREARM_UP, contact_polygon, signed_margin
 
 
@@ -133,7 +134,7 @@ def test_planned_casing_bottom_explains_the_rest(robot):
     g: GaitParams = preset("runswift-normal")
     p = KinematicTrot(g, robot)
     q = p.standing_targets()
-    from zmpgait.zmp.measured import FORE
+    from zmpgait.measure.measured import FORE
 
     rot = np.array([[np.cos(p.pose.pitch), 0, np.sin(p.pose.pitch)], [0, 1, 0],
                     [-np.sin(p.pose.pitch), 0, np.cos(p.pose.pitch)]])

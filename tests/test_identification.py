@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from zmpgait.identification import Axis, Emulator, posterior, weighted_quantile
+from zmpgait.experiments.identification import Axis, Emulator, posterior, weighted_quantile
 
 
 def test_emulator_is_exact_on_the_grid_and_linear_between_in_the_axis_scale():

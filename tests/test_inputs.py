@@ -12,8 +12,8 @@ import pytest
 from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.params import ParameterError
 from zmpgait.gait.presets import trot
-from zmpgait.jsonio import dumps as strict_json
-from zmpgait.tomlio import MAX_BYTES, dumps, read_toml
+from zmpgait.io.jsonio import dumps as strict_json
+from zmpgait.io.tomlio import MAX_BYTES, dumps, read_toml
 
 CLI = [sys.executable, "-m", "zmpgait.cli"]
 

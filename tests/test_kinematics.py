@@ -12,7 +12,7 @@ from zmpgait.robot.kinematics import (
     leg_ik,
     solve_body_ik,
 )
-from zmpgait.world import build_model
+from zmpgait.sim.world import build_model
 
 
 def _random_normal_bend(geom, rng, n):

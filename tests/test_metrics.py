@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from zmpgait.metrics import FitnessWeights, MetricsConfig, measure
+from zmpgait.measure.metrics import FitnessWeights, MetricsConfig, measure
 from zmpgait.sim.trace import Trace
 
 
@@ -75,7 +75,7 @@ def test_frame_loss_counts_blurred_frames_as_a_rate():
 
 
 def test_blur_threshold_is_the_cameras_tolerance_over_exposure_and_focal_length():
-    from zmpgait.metrics import image_rotation_rate
+    from zmpgait.measure.metrics import image_rotation_rate
     from zmpgait.robot.sensors import HEAD_CAMERA as cam
 
     # 208 px over 56.9°: f = 104 / tan(28.45°) px per radian

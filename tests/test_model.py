@@ -9,7 +9,7 @@ from zmpgait.gait.presets import trot
 from zmpgait.robot.ers7 import JOINTS, LEGS, leg_side
 from zmpgait.robot.mjcf import ACTUATOR_NAMES, robot_mjcf, to_xml
 from zmpgait.sim.trial import TrialConfig
-from zmpgait.world import build_model
+from zmpgait.sim.world import build_model
 
 
 def test_robot_alone_and_scene_compile(robot):

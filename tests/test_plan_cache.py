@@ -4,9 +4,10 @@ import dataclasses
 
 import pytest
 
-from zmpgait.bench import bench_population
+from zmpgait.bench.throughput import bench_population
 from zmpgait.evolution import evaluate as ev
 from zmpgait.evolution.config import EvolveConfig
+from zmpgait.evolution.evaluators import make_evaluator
 from zmpgait.sim.trial import TrialConfig
 
 TRIAL = TrialConfig(duration=1.0)
@@ -16,12 +17,12 @@ TRIAL = TrialConfig(duration=1.0)
 def test_screened_gaits_walk_their_screen_plans_with_identical_results(backend, monkeypatch):
     gaits, seeds = bench_population(4)
     metrics = EvolveConfig().metrics
-    fresh = ev.make_evaluator(backend, TRIAL, metrics, threads=2)
+    fresh = make_evaluator(backend, TRIAL, metrics, threads=2)
     try:
         expected = fresh.evaluate(gaits, seeds)
     finally:
         fresh.close()
-    screened = ev.make_evaluator(backend, TRIAL, metrics, threads=2)
+    screened = make_evaluator(backend, TRIAL, metrics, threads=2)
     try:
         # the screen sees the candidates unnamed; the round names them
         assert screened.plannable([dataclasses.replace(g, name="x") for g in gaits]) == [""] * 4

@@ -9,8 +9,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from zmpgait.evolution.config import EvolveConfig, config_from_dict
-from zmpgait.gait.io import _GROUP_TYPES, _TOP_KEYS, dump_gait, gait_from_dict
-from zmpgait.gait.params import ParameterError
+from zmpgait.gait.io import dump_gait, gait_from_dict
+from zmpgait.gait.params import _GROUP_TYPES, _TOP_KEYS, ParameterError
 
 SETTINGS = settings(max_examples=150, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

@@ -1,4 +1,4 @@
-"""Domain randomisation (zmpgait.randomize): reproducible, bounded, neutral at zero."""
+"""Domain randomisation (zmpgait.sim.randomize): reproducible, bounded, neutral at zero."""
 
 from __future__ import annotations
 
@@ -8,14 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from zmpgait.calibration import CALIBRATED
 from zmpgait.errors import ParameterError
-from zmpgait.evolution.evaluate import Evaluation, evaluate_gaits, make_evaluator
+from zmpgait.evolution.evaluate import Evaluation, evaluate_gaits
+from zmpgait.evolution.evaluators import make_evaluator
 from zmpgait.evolution.randomized import RandomizedEvaluator, aggregate
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import preset
-from zmpgait.metrics import MetricsConfig
-from zmpgait.randomize import (
+from zmpgait.measure.metrics import MetricsConfig
+from zmpgait.robot.ers7 import ers7
+from zmpgait.sim.calibration import CALIBRATED
+from zmpgait.sim.randomize import (
     CASING_PRIORITY,
     FLOOR_PRIORITY,
     SERVO_CONSTANTS,
@@ -26,9 +28,8 @@ from zmpgait.randomize import (
     servo_range,
     servo_values,
 )
-from zmpgait.robot.ers7 import ers7
 from zmpgait.sim.trial import Simulator, TrialConfig
-from zmpgait.world import build_model
+from zmpgait.sim.world import build_model
 
 TRIAL = TrialConfig(duration=1.0, settle=0.2, ramp=0.4)
 METRICS = MetricsConfig(cop_support=False, skip=0.1)
@@ -366,7 +367,7 @@ def test_robust_evolution_from_a_config_file(tmp_path):
 
     from zmpgait.evolution.config import EvolveConfig, config_from_dict, load_config
     from zmpgait.evolution.run import Evolution
-    from zmpgait.tomlio import read_toml
+    from zmpgait.io.tomlio import read_toml
 
     (tmp_path / "robust.toml").write_text(ROBUST_RUN)
     cfg = load_config(tmp_path / "robust.toml")

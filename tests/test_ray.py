@@ -19,7 +19,7 @@ pytestmark = pytest.mark.e2e  # a Ray cluster per test: end to end
 
 from zmpgait.errors import ParameterError  # noqa: E402
 from zmpgait.evolution.config import EvolveConfig, config_from_dict  # noqa: E402
-from zmpgait.evolution.evaluate import make_evaluator  # noqa: E402
+from zmpgait.evolution.evaluators import make_evaluator  # noqa: E402
 from zmpgait.evolution.genome import Genome  # noqa: E402
 from zmpgait.evolution.ray_backend import RayEvaluator, init_ray  # noqa: E402
 from zmpgait.evolution.run import Evolution  # noqa: E402
@@ -105,7 +105,7 @@ def test_ray_walks_the_serial_backends_randomised_robots(local_ray, serial):
     """Domain randomisation on the actors: each trial's robot drawn from its seed, the
     same K fitnesses as the serial backend's."""
     from zmpgait.evolution.randomized import RandomizedEvaluator
-    from zmpgait.randomize import RandomizationConfig
+    from zmpgait.sim.randomize import RandomizationConfig
 
     rand = RandomizationConfig(trials=2)
     gaits = serial["walking"][0][:3]
@@ -226,7 +226,7 @@ def test_two_nodes_give_the_same_fitnesses(_ray_module, serial):
 def test_node_scaling_bench_spreads_the_actors_over_the_nodes(_ray_module):
     """zmpgait bench --evolve --evaluator ray --nodes 2, at a tiny size (a fresh local
     cluster per size; after the two-node test, which also replaces the module's Ray)."""
-    from zmpgait.bench_ray import format_node_scaling, run_node_scaling
+    from zmpgait.bench.ray_nodes import format_node_scaling, run_node_scaling
 
     r = run_node_scaling(nodes=2, threads=2, duration=1.0, repeats=1, trials=4)
     assert [row["nodes"] for row in r.rows] == [1, 2] and r.cpus_per_node == 1

@@ -10,9 +10,9 @@ import time
 import numpy as np
 import pytest
 
-from zmpgait.render import video as v
-from zmpgait.render.overlay import GLYPH_H, caption, draw_text, font_scale, text_mask
-from zmpgait.render.worker import CANNOT_WRITE
+from zmpgait.outputs.render import video as v
+from zmpgait.outputs.render.overlay import GLYPH_H, caption, draw_text, font_scale, text_mask
+from zmpgait.outputs.render.worker import CANNOT_WRITE
 
 
 def _gl_available() -> bool:
@@ -29,8 +29,8 @@ def sticks_scene():
     1 s trace: the robot's initial pose carried along x at 300 mm/s."""
     import mujoco
 
-    from zmpgait.terrain import StickField
-    from zmpgait.world import World, scene_xml
+    from zmpgait.sim.terrain import StickField
+    from zmpgait.sim.world import World, scene_xml
 
     xml = scene_xml(None, World(sticks=StickField(), terrain_seed=1))
     q0 = mujoco.MjModel.from_xml_string(xml).qpos0
@@ -126,7 +126,7 @@ def _raw_frame(xml: str, qpos: np.ndarray, width: int, height: int, tmp_path) ->
     np.savez(job, xml=np.array(xml), q=qpos)
     code = (
         "import sys, numpy as np, mujoco\n"
-        "from zmpgait.render import look\n"
+        "from zmpgait.outputs.render import look\n"
         "d = np.load(sys.argv[1]); m = mujoco.MjModel.from_xml_string(str(d['xml']))\n"
         f"look.tune(m, {width}, {height}, 'soft'); data = mujoco.MjData(m)\n"
         "data.qpos[:] = d['q']; mujoco.mj_forward(m, data); look.SunFollower(m)(data)\n"

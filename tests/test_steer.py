@@ -7,11 +7,11 @@ from typer.testing import CliRunner
 
 from zmpgait.cli import app
 from zmpgait.errors import ParameterError
+from zmpgait.experiments.walk import run_walk
 from zmpgait.gait.presets import preset
 from zmpgait.gait.steer import Beacon
-from zmpgait.metrics import MetricsConfig
+from zmpgait.measure.metrics import MetricsConfig
 from zmpgait.sim.trial import TrialConfig
-from zmpgait.walking import run_walk
 
 runner = CliRunner()
 

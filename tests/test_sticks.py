@@ -10,9 +10,9 @@ import pytest
 
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import trot
+from zmpgait.sim.terrain import PARK_X, WOOD_DENSITY, StickField, stick_layout
 from zmpgait.sim.trial import Simulator, TrialConfig
-from zmpgait.terrain import PARK_X, WOOD_DENSITY, StickField, stick_layout
-from zmpgait.world import World, build_model
+from zmpgait.sim.world import World, build_model
 
 LOOSE = StickField(extent=400.0, loose=True)
 ROBOT_NQ = 7 + 12

@@ -8,8 +8,7 @@ import pytest
 from tests.test_metrics import synthetic
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import trot
-from zmpgait.sim.trial import Simulator, TrialConfig
-from zmpgait.terrain import (
+from zmpgait.sim.terrain import (
     PARK_X,
     RULES,
     StickField,
@@ -20,7 +19,8 @@ from zmpgait.terrain import (
     stick_layout,
     wilson_interval,
 )
-from zmpgait.world import World, build_model
+from zmpgait.sim.trial import Simulator, TrialConfig
+from zmpgait.sim.world import World, build_model
 
 
 def test_layouts_are_seeded_inside_the_field_and_fixed_in_size():

@@ -11,15 +11,6 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from zmpgait.calibration import (
-    CALIBRATED,
-    CONSTANTS,
-    constant,
-    current_value,
-    load_bands,
-    recorded_draws,
-    variant,
-)
 from zmpgait.cli import app
 from zmpgait.errors import ParameterError
 from zmpgait.evolution import check as gait_check
@@ -34,10 +25,19 @@ from zmpgait.experiments.topspeed_band import preset_checks, robot_limits, top_s
 from zmpgait.experiments.topspeed_criterion import FASTFORWARD, PUBLISHED, SERVO_CONSTANTS
 from zmpgait.experiments.verdicts import topspeed_claim
 from zmpgait.gait.presets import PRESETS, trot, zmp_trot
-from zmpgait.jsonio import dumps
+from zmpgait.io.jsonio import dumps
 from zmpgait.robot.ers7 import SERVO
+from zmpgait.sim.calibration import (
+    CALIBRATED,
+    CONSTANTS,
+    constant,
+    current_value,
+    load_bands,
+    recorded_draws,
+    variant,
+)
 from zmpgait.sim.trial import Simulator
-from zmpgait.world import World
+from zmpgait.sim.world import World
 
 runner = CliRunner()
 

@@ -6,10 +6,10 @@ import pytest
 from zmpgait.gait.kinematic import KinematicTrot
 from zmpgait.gait.params import Posture
 from zmpgait.gait.presets import trot
-from zmpgait.metrics import measure
+from zmpgait.measure.metrics import measure
 from zmpgait.robot.ers7 import ers7
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure, amplitude_envelope
-from zmpgait.world import World
+from zmpgait.sim.world import World
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_flat_world_drops_islands_and_midphase_without_changing_a_trial():
 
     from zmpgait.gait.planners import make_planner
     from zmpgait.gait.presets import preset
-    from zmpgait.terrain import StickField
+    from zmpgait.sim.terrain import StickField
 
     off = mujoco.mjtDisableBit.mjDSBL_ISLAND | mujoco.mjtDisableBit.mjDSBL_MIDPHASE
     cfg = TrialConfig(duration=2.0, start_yaw_deg=2.0, start_joint_deg=1.0)

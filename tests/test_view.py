@@ -9,9 +9,9 @@ from typer.testing import CliRunner
 
 from zmpgait.cli import app
 from zmpgait.gait.params import ParameterError
-from zmpgait.robot import export
-from zmpgait.view import ViewerError, check_display, check_replay, load_trace, replay
-from zmpgait.world import build_model
+from zmpgait.outputs import export
+from zmpgait.outputs.view import ViewerError, check_display, check_replay, load_trace, replay
+from zmpgait.sim.world import build_model
 
 runner = CliRunner()
 

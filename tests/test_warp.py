@@ -10,12 +10,13 @@ import json
 import numpy as np
 import pytest
 
-from zmpgait.bench import AGREEMENT, agreement, bench_population
+from zmpgait.bench.throughput import AGREEMENT, agreement, bench_population
 from zmpgait.errors import ParameterError
 from zmpgait.evolution.config import EvolveConfig
-from zmpgait.evolution.evaluate import Evaluation, make_evaluator
+from zmpgait.evolution.evaluate import Evaluation
+from zmpgait.evolution.evaluators import make_evaluator
 from zmpgait.gait.presets import preset
-from zmpgait.randomize import RandomizationConfig
+from zmpgait.sim.randomize import RandomizationConfig
 from zmpgait.sim.trial import TrialConfig
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("mujoco_warp") is None,

@@ -11,12 +11,12 @@ from zmpgait.gait.locus import leg_phase, stance_swing
 from zmpgait.gait.params import Timing
 from zmpgait.gait.presets import trot, zmp_trot
 from zmpgait.gait.zmp import ZmpTrot
-from zmpgait.metrics import measure
+from zmpgait.measure.measured import cop_support
+from zmpgait.measure.metrics import measure
 from zmpgait.robot.com import body_com
 from zmpgait.robot.ers7 import LEGS
 from zmpgait.sim.trial import TrialConfig
-from zmpgait.world import build_model
-from zmpgait.zmp.measured import cop_support
+from zmpgait.sim.world import build_model
 from zmpgait.zmp.polygon import signed_margin
 
 
@@ -177,7 +177,7 @@ def test_the_compensated_zmp_gait_walks_its_plan(sim):
     """The CoM follows the planned sway within three motion frames and
     0.85-1.15 of its size with the sway mode's inverse; commanded as planned,
     it is late by more than 50 ms, over twice as late."""
-    from zmpgait.walking import run_walk
+    from zmpgait.experiments.walk import run_walk
 
     r = run_walk(zmp_trot(), sim=sim)
     k = r.tracking
@@ -186,7 +186,7 @@ def test_the_compensated_zmp_gait_walks_its_plan(sim):
     robot = dataclasses.replace(sim.robot, sway_mode=None)
     plain = ZmpTrot(zmp_trot(), robot)
     assert plain.sway_command_gain == 1.0
-    from zmpgait.walking import tracking
+    from zmpgait.experiments.walk import tracking
 
     tr = sim.run_one(plain, TrialConfig())
     k0 = tracking(tr, zmp_trot(), robot)

@@ -17,8 +17,8 @@ _API = {
     "save_gait": "zmpgait.api", "preset": "zmpgait.api", "presets": "zmpgait.api",
     "load_config": "zmpgait.api",
     "GaitParams": "zmpgait.gait.params", "TrialConfig": "zmpgait.sim.trial",
-    "EvolveConfig": "zmpgait.evolution.config", "World": "zmpgait.world",
-    "StickField": "zmpgait.terrain", "ParameterError": "zmpgait.errors",
+    "EvolveConfig": "zmpgait.evolution.config", "World": "zmpgait.sim.world",
+    "StickField": "zmpgait.sim.terrain", "ParameterError": "zmpgait.errors",
     "ZmpgaitError": "zmpgait.errors",
 }
 __all__ = ["__version__", *_API]

@@ -18,9 +18,9 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from zmpgait.evolution.config import EvolveConfig
+    from zmpgait.experiments.walk import WalkResult
     from zmpgait.gait.params import GaitParams
-    from zmpgait.walking import WalkResult
-    from zmpgait.world import World
+    from zmpgait.sim.world import World
 
 
 def load_gait(path: str | Path) -> GaitParams:
@@ -68,12 +68,12 @@ def walk(gait: GaitParams | str | Path = "trot", *, speed: float | None = None,
         world: the world (default: the flat carpet); e.g. ``World(sticks=StickField())``.
 
     Returns:
-        a :class:`~zmpgait.walking.WalkResult`: ``.metrics`` (speed, δ, σ, μ,
+        a :class:`~zmpgait.experiments.walk.WalkResult`: ``.metrics`` (speed, δ, σ, μ,
         fitness and its terms), ``.trace`` (every recorded signal), ``.summary()``.
     """
+    from zmpgait.experiments.walk import resolve_gait, run_walk
     from zmpgait.gait.params import GaitParams
     from zmpgait.sim.trial import Simulator, TrialConfig
-    from zmpgait.walking import resolve_gait, run_walk
 
     if isinstance(gait, GaitParams):
         g = gait.with_speed(speed) if speed is not None else gait

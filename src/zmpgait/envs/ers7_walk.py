@@ -5,9 +5,9 @@ held for the frame's physics steps (``mj_step`` in a Python loop, 4 steps of
 2 ms), exactly as a trial's rollout holds a frame's targets
 (:mod:`zmpgait.sim.trial`). The start pose, its seeded perturbation, the
 sensors, the fall rule and the reward's terms are the trials' and the
-fitness's own (:mod:`zmpgait.metrics`), taken per frame; docs/gym.md has the
+fitness's own (:mod:`zmpgait.measure.metrics`), taken per frame; docs/gym.md has the
 tables. With ``randomize``, every episode walks a robot and carpet drawn from
-its seed, as a randomised trial of that seed does (:mod:`zmpgait.randomize`).
+its seed, as a randomised trial of that seed does (:mod:`zmpgait.sim.randomize`).
 """
 
 from __future__ import annotations
@@ -25,12 +25,12 @@ from numpy.typing import NDArray
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import preset
-from zmpgait.metrics import FitnessWeights, MetricsConfig, fall_time, image_rotation_rate
-from zmpgait.randomize import RandomizationConfig, apply, draw, noise_rng, robot_bodies
+from zmpgait.measure.metrics import FitnessWeights, MetricsConfig, fall_time, image_rotation_rate
 from zmpgait.robot.ers7 import JOINTS, LEGS, RobotDescription, ers7
+from zmpgait.sim.randomize import RandomizationConfig, apply, draw, noise_rng, robot_bodies
 from zmpgait.sim.trace import SensorLayout, Trace
 from zmpgait.sim.trial import TrialConfig, amplitude_envelope
-from zmpgait.world import World, build_model, carpet
+from zmpgait.sim.world import World, build_model, carpet
 
 DEFAULT_WEIGHTS = FitnessWeights()
 """Reward weights: the fitness's ``v - δ - σ - μ`` with each term as the robot
@@ -57,7 +57,7 @@ def observation_names() -> tuple[str, ...]:
 
 
 class _FrameSample:
-    """One frame's trunk reading, in the shape :func:`zmpgait.metrics.fall_time`
+    """One frame's trunk reading, in the shape :func:`zmpgait.measure.metrics.fall_time`
     reads a :class:`~zmpgait.sim.trace.Trace`: the env applies the trials' own
     fall rule, not a copy of it."""
 
@@ -91,7 +91,7 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     simulation diverges. Its unit is mm (of forward travel, or its
     equivalent); ``info`` holds every term.
 
-    Termination: the trials' fall rule (:func:`zmpgait.metrics.fall_time`:
+    Termination: the trials' fall rule (:func:`zmpgait.measure.metrics.fall_time`:
     body origin below ``metrics.fall_height`` or tilted beyond
     ``metrics.fall_tilt_deg``), or a diverged simulation. Truncation: after
     ``max_seconds``.
@@ -122,7 +122,7 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             reset draws the carpet and casing friction, link masses and CoMs,
             servo constants and start push from the episode seed, the same draw
             as a randomised trial of that seed
-            (:class:`~zmpgait.randomize.RandomizedSimulator`), and adds
+            (:class:`~zmpgait.sim.randomize.RandomizedSimulator`), and adds
             accelerometer and gyro noise to every frame's readings (observation
             and reward); ``info["randomization"]`` holds the draw. Its
             ``trials`` and ``aggregate`` are not used here.
@@ -398,7 +398,7 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _ensure_renderer(self) -> mujoco.Renderer:
         if self._renderer is None:
             height, width = self._size
-            from zmpgait.render.look import SunFollower, tune
+            from zmpgait.outputs.render.look import SunFollower, tune
 
             tune(self.model, width, height)  # the videos' look: no shadow artefacts, cheap
             self._sun = SunFollower(self.model)

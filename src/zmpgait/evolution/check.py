@@ -10,7 +10,7 @@ joint offsets of std ``start_joint_deg``, seeds ``seed0`` ...):
    trial is noisy, and one trial that wanders off is caught by rule 3);
 3. in at least ``min_in_lane_fraction`` of the trials the body stayed in the
    ±``lane_half_width_m`` lane (|y| about the start line,
-   :func:`zmpgait.terrain.crossing`'s ``absolute`` rule) until it reached
+   :func:`zmpgait.sim.terrain.crossing`'s ``absolute`` rule) until it reached
    x = ``lane_length_m`` (the stick field's end, 0.6 + 1.5 m); a trial that does
    not get that far within its ``duration`` is not in the lane.
 
@@ -37,9 +37,9 @@ from zmpgait.errors import ParameterError
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.steer import Beacon, steered_trial
-from zmpgait.metrics import MetricsConfig, measure
+from zmpgait.measure.metrics import MetricsConfig, measure
+from zmpgait.sim.terrain import StickField, crossing
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
-from zmpgait.terrain import StickField, crossing
 
 MIN_TRIALS = 5
 """Fewest trials of a check."""

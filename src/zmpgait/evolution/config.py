@@ -11,7 +11,7 @@
                :class:`~zmpgait.evolution.optimizers.OptimizerConfig`); written to
                ``config.toml`` only where it is not the default (the GA's)
     [randomize] the robust fitness: trials (K), aggregate, quantile and the
-               randomisation ranges (see :class:`~zmpgait.randomize.RandomizationConfig`);
+               randomisation ranges (see :class:`~zmpgait.sim.randomize.RandomizationConfig`);
                only in a robust run's config (no table: plain trials)
 
 A missing key takes its default; an unknown table or key, or a bad value, is
@@ -25,16 +25,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from zmpgait.evolution.evaluate import EVALUATORS
+from zmpgait.evolution.evaluators import EVALUATORS
 from zmpgait.evolution.ga import GAConfig
 from zmpgait.evolution.genome import GENOME_PRESETS
 from zmpgait.evolution.objective import ObjectiveConfig
 from zmpgait.evolution.optimizers import OptimizerConfig
 from zmpgait.gait.params import ParameterError
-from zmpgait.metrics import FitnessWeights, MetricsConfig
-from zmpgait.randomize import RandomizationConfig
+from zmpgait.io.tomlio import dumps, read_toml
+from zmpgait.measure.metrics import FitnessWeights, MetricsConfig
+from zmpgait.sim.randomize import RandomizationConfig
 from zmpgait.sim.trial import TrialConfig
-from zmpgait.tomlio import dumps, read_toml
 
 
 def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:

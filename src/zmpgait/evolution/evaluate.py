@@ -26,27 +26,19 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import itertools
 import math
-import multiprocessing as mp
-import os
-import threading
-import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from zmpgait.errors import ParameterError, ZmpgaitError
+from zmpgait.errors import ZmpgaitError
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.planners import PlannedTrial
-from zmpgait.metrics import MetricsConfig, measure
-from zmpgait.randomize import RandomizationConfig, RandomizedSimulator
+from zmpgait.measure.metrics import MetricsConfig, measure
 from zmpgait.robot.ers7 import RobotDescription
+from zmpgait.sim.randomize import RandomizationConfig, RandomizedSimulator
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure, trial_controls
-
-EVALUATORS = ("serial", "threaded", "process", "ray", "warp")
 
 
 @dataclass(frozen=True)
@@ -167,10 +159,10 @@ class Evaluator(Protocol):
 def trial_simulator(nthread: int, rand: RandomizationConfig | None = None,
                     physics: str = "c") -> Simulator:
     """The simulator of a backend: plain, or randomising every trial from its seed
-    (:class:`~zmpgait.randomize.RandomizedSimulator`) when ``rand`` is given;
+    (:class:`~zmpgait.sim.randomize.RandomizedSimulator`) when ``rand`` is given;
     ``physics`` "c" (MuJoCo's C rollout) or "warp" (one MuJoCo Warp batch)."""
     if physics == "warp":
-        from zmpgait.randomize import RandomizedWarpSimulator
+        from zmpgait.sim.randomize import RandomizedWarpSimulator
         from zmpgait.sim.warp_rollout import WarpSimulator
 
         return WarpSimulator() if rand is None else RandomizedWarpSimulator(rand)
@@ -200,7 +192,6 @@ class SimulatorEvaluator:
         self.sim.close()
 
 
-_WORKER: dict[str, object] = {}
 WORKER_RETRIES = 2
 """Fresh worker pools a generation may use after a worker dies, before the run stops."""
 
@@ -208,147 +199,3 @@ WORKER_RETRIES = 2
 class WorkerError(ZmpgaitError, ChildProcessError):
     """Worker processes kept dying: the individuals they held could not be evaluated
     (an ``OSError``: the command line reports it on one line)."""
-
-
-def _die_with_parent(parent: int) -> None:
-    """Make this worker end when ``parent`` does.
-
-    The kernel's part (``PR_SET_PDEATHSIG``) and SIGINT's being ignored were
-    set on the worker's first import of zmpgait (:mod:`zmpgait`); here, as the
-    portable fallback, a watchdog thread polls the parent's PID every 0.2 s,
-    and a parent already gone ends the worker at once.
-    """
-    if os.getppid() != parent:
-        os._exit(0)
-
-    def watch() -> None:
-        while True:
-            time.sleep(0.2)
-            if os.getppid() != parent:
-                os._exit(0)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
-def _worker_init(parent: int, trial: TrialConfig, metrics: MetricsConfig,
-                 rand: RandomizationConfig | None) -> None:
-    _die_with_parent(parent)
-    _WORKER["sim"] = trial_simulator(0, rand)
-    _WORKER["trial"], _WORKER["metrics"] = trial, metrics
-
-
-def _worker_evaluate(gaits: list[GaitParams], seeds: list[int],
-                     planned: list[PlannedTrial | None]) -> list[Evaluation]:
-    return evaluate_gaits(_WORKER["sim"], gaits, seeds,  # type: ignore[arg-type]
-                          _WORKER["trial"], _WORKER["metrics"], planned)  # type: ignore[arg-type]
-
-
-def _worker_plan(gaits: list[GaitParams]) -> list[tuple[str, PlannedTrial | None]]:
-    robot = _WORKER["sim"].robot  # type: ignore[attr-defined]
-    return [plan(g, robot, _WORKER["trial"]) for g in gaits]  # type: ignore[arg-type]
-
-
-class ProcessEvaluator:
-    """The ``process`` backend: worker processes (spawned, not forked).
-
-    A worker that dies (killed, out of memory) breaks its pool: the shares of
-    the population that did not come back are run again on a fresh pool, up
-    to :data:`WORKER_RETRIES` times; each share's result does not depend on
-    the worker that computes it, so the run's files are those of an
-    uninterrupted run.
-    """
-
-    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, workers: int,
-                 rand: RandomizationConfig | None = None) -> None:
-        self.workers = max(1, workers)
-        self.trial, self.metrics, self.rand = trial, metrics, rand
-        self.restarts = 0
-        self.plans = PlanCache()
-        self.pool = self._new_pool()
-
-    def _new_pool(self) -> ProcessPoolExecutor:
-        from zmpgait import PARENT_ENV
-
-        os.environ[PARENT_ENV] = str(os.getpid())  # the workers inherit it (zmpgait/__init__)
-        pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_worker_init,
-                                   initargs=(os.getpid(), self.trial, self.metrics, self.rand))
-        for _ in range(self.workers):  # start them now: they import while the GA draws
-            pool.submit(os.getpid)
-        return pool
-
-    def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
-        return self._map(_worker_evaluate, gaits, seeds, self.plans.take(gaits))
-
-    def plannable(self, gaits: Sequence[GaitParams]) -> list[str]:
-        return self.plans.keep(gaits, self._map(_worker_plan, gaits))
-
-    def _map(self, fn, *columns: Sequence) -> list:
-        """``fn`` over contiguous shares of ``columns``, one share per worker,
-        the results in order; shares lost with a dead worker run again."""
-        from concurrent.futures.process import BrokenProcessPool
-
-        n = len(columns[0])
-        bounds = [round(k * n / self.workers) for k in range(self.workers + 1)]
-        shares = [(a, b) for a, b in itertools.pairwise(bounds) if b > a]
-        done: dict[tuple[int, int], list] = {}
-        for _ in range(WORKER_RETRIES + 1):
-            broken = False
-            try:  # a worker that died between rounds breaks the pool at submit
-                jobs = {share: self.pool.submit(fn, *(list(c[share[0]:share[1]])
-                                                      for c in columns))
-                        for share in shares if share not in done}
-            except BrokenProcessPool:
-                jobs, broken = {}, True
-            for share, job in jobs.items():
-                try:
-                    done[share] = job.result()
-                except BrokenProcessPool:
-                    broken = True
-            if not broken:
-                return [e for share in shares for e in done[share]]
-            self.pool.shutdown(wait=True, cancel_futures=True)
-            self.restarts += 1
-            self.pool = self._new_pool()
-        lost = [f"{a}-{b - 1}" for a, b in shares if (a, b) not in done]
-        raise WorkerError(f"worker processes died {WORKER_RETRIES + 1} times evaluating "
-                          f"individuals {', '.join(lost)} of this round; the last checkpoint "
-                          "is intact: continue with zmpgait evolve --resume RUN_DIR")
-
-    def close(self) -> None:
-        self.pool.shutdown(wait=True, cancel_futures=True)
-
-
-def require_ray(what: str) -> None:
-    """Refuse ``what`` on one line when the ray package is not installed."""
-    import importlib.util
-
-    if importlib.util.find_spec("ray") is None:
-        raise ParameterError(f"{what} needs the ray package, which is not installed: "
-                             "pip install 'zmpgait[ray]'")
-
-
-def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
-                   threads: int = 0, address: str = "",
-                   rand: RandomizationConfig | None = None) -> Evaluator:
-    """Backend ``name`` using ``threads`` cores (0: all; for ``ray``, every CPU of
-    the cluster at ``address``, "" = a local one); with ``rand``, every trial it
-    runs is randomised from its seed (the same robot on every backend)."""
-    n = threads or os.cpu_count() or 1
-    if name == "serial":
-        return SimulatorEvaluator(trial, metrics, nthread=0, rand=rand)
-    if name == "threaded":
-        return SimulatorEvaluator(trial, metrics, nthread=n, rand=rand)
-    if name == "process":
-        return ProcessEvaluator(trial, metrics, workers=n, rand=rand)
-    if name == "ray":
-        require_ray("run.evaluator = 'ray'")
-        from zmpgait.evolution.ray_backend import RayEvaluator
-
-        return RayEvaluator(trial, metrics, workers=threads, address=address, rand=rand)
-    if name == "warp":
-        from zmpgait.sim.warp_rollout import require_warp
-
-        require_warp("run.evaluator = 'warp'")
-        return SimulatorEvaluator(trial, metrics, nthread=0, rand=rand, physics="warp")
-    raise ParameterError(f"run.evaluator = {name!r} is unknown; allowed: {', '.join(EVALUATORS)}")

@@ -2,7 +2,7 @@
 
 :class:`RandomizedEvaluator` wraps any evaluator backend whose trials are
 randomised (``make_evaluator(..., rand=cfg)``: serial, threaded, process or
-Ray, each running :class:`~zmpgait.randomize.RandomizedSimulator` trials).
+Ray, each running :class:`~zmpgait.sim.randomize.RandomizedSimulator` trials).
 Every individual of seed ``s`` walks ``rand.trials`` (K) trials seeded
 :func:`~zmpgait.evolution.objective.repeat_seeds` ``([s], K)``; each trial's
 robot and carpet are drawn from its seed alone, so the K fitnesses, and their
@@ -28,7 +28,7 @@ import numpy as np
 from zmpgait.evolution.evaluate import Evaluation, Evaluator
 from zmpgait.evolution.objective import repeat_seeds
 from zmpgait.gait.params import GaitParams
-from zmpgait.randomize import RandomizationConfig
+from zmpgait.sim.randomize import RandomizationConfig
 
 
 def aggregate(fitness: Sequence[float], cfg: RandomizationConfig) -> float:

@@ -21,7 +21,7 @@ default), unless this process is already connected to one (then that one is
 used) or ``RAY_ADDRESS`` names a cluster; otherwise it is what ``ray.init``
 takes (``HEAD:6379``, ``auto``, ``ray://HEAD:10001``). Every node needs the
 same zmpgait and ray installed. Only this module imports :mod:`ray`, and
-only :func:`~zmpgait.evolution.evaluate.make_evaluator` imports this module,
+only :func:`~zmpgait.evolution.evaluators.make_evaluator` imports this module,
 for ``evaluator = "ray"``.
 """
 
@@ -46,8 +46,8 @@ from zmpgait.evolution.evaluate import (
     trial_simulator,
 )
 from zmpgait.gait.params import GaitParams
-from zmpgait.metrics import MetricsConfig
-from zmpgait.randomize import RandomizationConfig
+from zmpgait.measure.metrics import MetricsConfig
+from zmpgait.sim.randomize import RandomizationConfig
 from zmpgait.sim.trial import TrialConfig
 
 CHUNKS_PER_ACTOR = 2

@@ -3,9 +3,9 @@
 1. **grid**: every fitted walk of the calibration set
    (:func:`zmpgait.gait.calibration_set.calibration_set`) walked at every
    point of the full grid of the identified constants
-   (:data:`zmpgait.calibration.CONSTANTS`; ``grid.csv``, data first);
+   (:data:`zmpgait.sim.calibration.CONSTANTS`; ``grid.csv``, data first);
 2. **posterior**: the joint posterior of the constants
-   (:mod:`zmpgait.identification`): each constant's value (the posterior's
+   (:mod:`zmpgait.experiments.identification`): each constant's value (the posterior's
    maximum), 5-95 % interval and whether the data identify it, their
    correlation matrix, and joint draws;
 3. **walks**: every walk of the set simulated at the fit; each held-out walk
@@ -36,7 +36,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from zmpgait.calibration import (
+from zmpgait.errors import ParameterError
+from zmpgait.evolution.check import CheckConfig, check_gait
+from zmpgait.experiments.identification import Axis, Emulator, Posterior, posterior
+from zmpgait.gait.calibration_set import CalibrationWalk, calibration_set
+from zmpgait.gait.params import GaitParams
+from zmpgait.gait.planners import make_planner
+from zmpgait.gait.presets import runswift_fastforward_raw, runswift_normal_raw
+from zmpgait.gait.steer import Beacon, steered_trial
+from zmpgait.measure.metrics import MetricsConfig, measure
+from zmpgait.sim.calibration import (
     CONSTANTS,
     LOO_TOLERANCE,
     TOLERANCE,
@@ -44,15 +53,6 @@ from zmpgait.calibration import (
     prior_ends,
     variant_of,
 )
-from zmpgait.errors import ParameterError
-from zmpgait.evolution.check import CheckConfig, check_gait
-from zmpgait.gait.calibration_set import CalibrationWalk, calibration_set
-from zmpgait.gait.params import GaitParams
-from zmpgait.gait.planners import make_planner
-from zmpgait.gait.presets import runswift_fastforward_raw, runswift_normal_raw
-from zmpgait.gait.steer import Beacon, steered_trial
-from zmpgait.identification import Axis, Emulator, Posterior, posterior
-from zmpgait.metrics import MetricsConfig, measure
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
 
 FAMILIES: dict[str, tuple[Callable[[float], GaitParams], tuple[float, ...], str]] = {
@@ -308,7 +308,7 @@ class Identification:
         joint: the joint posterior of the gridded constants.
         conditional: the posterior of the constants the data leave free, the
             unidentified ones with a physically argued value held there
-            (:attr:`zmpgait.calibration.Constant.hold`); ``joint`` if none is held.
+            (:attr:`zmpgait.sim.calibration.Constant.hold`); ``joint`` if none is held.
         held: axis index -> held value.
         nominal: the identified robot's constants (axes order): the held values
             and the conditional posterior's maximum.
@@ -436,7 +436,7 @@ def held_sensitivity(cfg: CalibrationConfig, values: dict[str, float], at_fit: N
 def write_calibration(cal: Calibration, out_dir: str | Path) -> list[Path]:
     """calibration.json, grid.csv (every simulated grid point) and calibration.png."""
     from zmpgait.experiments.calibrate_format import plot_calibration
-    from zmpgait.jsonio import write_json
+    from zmpgait.io.jsonio import write_json
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

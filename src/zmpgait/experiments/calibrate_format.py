@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from zmpgait.identification import Posterior
+from zmpgait.experiments.identification import Posterior
 
 
 def format_calibration(d: dict[str, Any]) -> str:

@@ -20,7 +20,7 @@ import numpy as np
 
 from zmpgait.evolution.config import EvolveConfig
 from zmpgait.evolution.run import Evolution, read_generations
-from zmpgait.jsonio import write_json
+from zmpgait.io.jsonio import write_json
 
 GENOMES = ("zmp", "kinematic")
 
@@ -42,7 +42,7 @@ def run_learning(cfg: LearningConfig, out: str | Path, force: bool = False) -> d
     one is only re-summarised), so an interrupted experiment continues where
     it stopped; ``force`` starts every run over.
     """
-    from zmpgait.progress import bar
+    from zmpgait.io.progress import bar
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -65,7 +65,7 @@ def run_learning(cfg: LearningConfig, out: str | Path, force: bool = False) -> d
 
 def gather(out: str | Path, cfg: LearningConfig) -> dict[str, Any]:
     """``learning.json``, the best gaits and ``learning_curves.png`` from the runs."""
-    from zmpgait.plots import plot_learning_curves
+    from zmpgait.evolution.figure import plot_learning_curves
 
     out = Path(out)
     data: dict[str, Any] = {"seeds": list(cfg.seeds), "population": cfg.population,

@@ -41,7 +41,7 @@ from zmpgait.errors import ParameterError
 from zmpgait.evolution.config import EvolveConfig
 from zmpgait.evolution.optimizers import OPTIMIZERS, OptimizerConfig
 from zmpgait.evolution.run import Evolution
-from zmpgait.jsonio import write_json
+from zmpgait.io.jsonio import write_json
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,7 +113,7 @@ def run_optimizers(cfg: OptimizersConfig, out: str | Path, force: bool = False
     ``cfg.genomes``, one comparison per genome in ``out/GENOME``, then the
     experiment's files over all of them.
     """
-    from zmpgait.progress import bar
+    from zmpgait.io.progress import bar
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -208,7 +208,7 @@ def rank_tests(best: dict[str, list[float]], reference: str = "ga") -> dict[str,
 
 def gather(out: str | Path, cfg: OptimizersConfig) -> dict[str, Any]:
     """``optimizers.json``, ``optimizers.md`` and ``optimizers.png`` from the runs."""
-    from zmpgait.plots import plot_optimizers
+    from zmpgait.experiments.figures import plot_optimizers
 
     out = Path(out)
     data: dict[str, Any] = {"genome": cfg.evolve.run.genome,
@@ -282,7 +282,7 @@ def gather_genomes(out: str | Path, cfg: OptimizersConfig,
                    genomes: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """The experiment's files over every genome's comparison (genome -> its
     :func:`gather` data, each also in ``out/GENOME``)."""
-    from zmpgait.plots import plot_optimizers
+    from zmpgait.experiments.figures import plot_optimizers
 
     out = Path(out)
     data: dict[str, Any] = {"budget": cfg.budget, "seeds": list(cfg.seeds),

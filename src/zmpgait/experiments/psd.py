@@ -41,8 +41,8 @@ from scipy.signal import welch
 from zmpgait.experiments.stats import ratio_interval
 from zmpgait.gait.params import GaitParams, Locus, ParameterError, Timing, field_bounds
 from zmpgait.gait.planners import make_planner
-from zmpgait.jsonio import write_json
-from zmpgait.metrics import MetricsConfig, measure
+from zmpgait.io.jsonio import write_json
+from zmpgait.measure.metrics import MetricsConfig, measure
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
 
@@ -470,7 +470,7 @@ def run_psd(gaits: dict[str, GaitParams], cfg: PsdConfig, out: str | Path) -> di
     ``periods`` (with ``cfg.periods``) at each of those common periods
     (:func:`period_sweep`).
     """
-    from zmpgait.plots import plot_psd, plot_psd_periods
+    from zmpgait.experiments.figures import plot_psd, plot_psd_periods
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

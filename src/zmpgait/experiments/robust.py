@@ -36,25 +36,21 @@ from typing import Any
 import numpy as np
 
 from zmpgait.errors import ParameterError
-from zmpgait.evolution.evaluate import (
-    Evaluation,
-    evaluate_gaits,
-    make_evaluator,
-    plannable,
-)
+from zmpgait.evolution.evaluate import Evaluation, evaluate_gaits, plannable
+from zmpgait.evolution.evaluators import make_evaluator
 from zmpgait.evolution.ga import ElitistGA, GAConfig
 from zmpgait.evolution.genome import Genome
 from zmpgait.evolution.randomized import RandomizedEvaluator
 from zmpgait.experiments.terrain import TerrainConfig, cross_field
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
-from zmpgait.jsonio import write_json
-from zmpgait.metrics import MetricsConfig
-from zmpgait.randomize import RandomizationConfig, RandomizedSimulator
+from zmpgait.io.jsonio import write_json
+from zmpgait.measure.metrics import MetricsConfig
 from zmpgait.robot.ers7 import ers7
+from zmpgait.sim.randomize import RandomizationConfig, RandomizedSimulator
+from zmpgait.sim.terrain import StickField
 from zmpgait.sim.trial import Simulator, TrialConfig
-from zmpgait.terrain import StickField
-from zmpgait.world import World
+from zmpgait.sim.world import World
 
 EVOLVE_STREAM, TEST_STREAM, STICK_SEED0 = 1, 2, 1_000_000
 

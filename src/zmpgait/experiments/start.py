@@ -35,7 +35,7 @@ import numpy as np
 from zmpgait.errors import ParameterError
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.planners import make_planner
-from zmpgait.jsonio import write_json
+from zmpgait.io.jsonio import write_json
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
 
@@ -90,7 +90,7 @@ def _planners(gaits: dict[str, GaitParams], sim: Simulator) -> dict[str, Any]:
 def run_start(gaits: dict[str, GaitParams], cfg: StartConfig, out: str | Path
               ) -> dict[str, Any]:
     """Every variant's trials; writes start.json, start.md and start.png."""
-    from zmpgait.plots import plot_start
+    from zmpgait.experiments.figures import plot_start
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

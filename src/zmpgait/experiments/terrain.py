@@ -8,7 +8,7 @@ walks ``trials`` trials
 over stick fields drawn from per-trial seeds (and a small seeded start
 perturbation), for each stick kind of ``TerrainConfig.sticks``: *loose*
 sticks (free wooden bodies that roll and slide,
-:class:`zmpgait.terrain.StickField`), the main rows of Table 1, as the paper
+:class:`zmpgait.sim.terrain.StickField`), the main rows of Table 1, as the paper
 laid its sticks loose on the carpet and rearranged them between runs; and
 *fixed* sticks (part of the floor), a sensitivity row: a welded stick stops a
 low-swinging forearm casing dead where a loose one rolls away.
@@ -16,7 +16,7 @@ low-swinging forearm casing dead where a loose one rolls away.
 Beside them, each gait's *swing clearance* at each speed, from one flat
 trial at its matched command
 (:func:`~zmpgait.experiments.terrain_clearance.flat_clearance`,
-:func:`zmpgait.clearance.swing_clearance`): how high the fore forearm
+:func:`zmpgait.measure.clearance.swing_clearance`): how high the fore forearm
 casing's and the paws' lowest points pass over the carpet in swing. With
 ``matched_clearance`` the gait whose forearm passes lower gets its front
 lift raised until the two mean forearm clearances match
@@ -31,8 +31,8 @@ stick kind nor the field's layout, so one set serves both kinds, the
 sparse-to-dense field and the diameter sweep at that speed.
 
 Each trial is a full success, a partial one (at least half of the field) or a
-failure (:func:`zmpgait.terrain.crossing`) under each lane rule of
-:data:`zmpgait.terrain.RULES`: the paper's *absolute* lane (|y| <= 0.25 m
+failure (:func:`zmpgait.sim.terrain.crossing`) under each lane rule of
+:data:`zmpgait.sim.terrain.RULES`: the paper's *absolute* lane (|y| <= 0.25 m
 about the start line), the *relative* lane (within 0.25 m of the gait's own
 flat path at the same x: the sticks' effect without the gait's own drift) and
 the *heading* rule (heading change over the field within ``heading_bound_deg``
@@ -63,11 +63,9 @@ from zmpgait.experiments.terrain_clearance import flat_clearance, match_clearanc
 from zmpgait.experiments.terrain_format import MOVED_MM, PAPER_TABLE1, ROLE, format_tables
 from zmpgait.gait.params import GaitParams, ParameterError
 from zmpgait.gait.planners import make_planner
-from zmpgait.jsonio import write_json
-from zmpgait.metrics import MetricsConfig, fall_time
-from zmpgait.sim.trace import Trace
-from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
-from zmpgait.terrain import (
+from zmpgait.io.jsonio import write_json
+from zmpgait.measure.metrics import MetricsConfig, fall_time
+from zmpgait.sim.terrain import (
     PARK_X,
     RULES,
     STICK_KINDS,
@@ -78,7 +76,9 @@ from zmpgait.terrain import (
     stick_layout,
     wilson_interval,
 )
-from zmpgait.world import World
+from zmpgait.sim.trace import Trace
+from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
+from zmpgait.sim.world import World
 
 MAIN_STICKS = ("loose", "fixed")
 """The default stick kinds, main first: the paper's sticks lay loose on the
@@ -95,7 +95,7 @@ class TerrainConfig:
         speeds: speeds of Table 1 [mm/s], reached on flat carpet.
         trials: trials per gait, speed and stick kind (the paper: 30).
         field: the stick field (its ``loose`` is set per kind).
-        sticks: stick kinds of Table 1 (:data:`zmpgait.terrain.STICK_KINDS`).
+        sticks: stick kinds of Table 1 (:data:`zmpgait.sim.terrain.STICK_KINDS`).
         lane_half_width: half width of the absolute and the relative lane [m].
         heading_bound_deg: bound of the heading rule [deg].
         start_yaw_deg, start_joint_deg: seeded start perturbation.
@@ -350,8 +350,8 @@ def run_terrain(gaits: dict[str, GaitParams], cfg: TerrainConfig,
     ``cfg.matched_clearance`` the loose-stick rows of the pair at matched forearm
     clearance (``matched_clearance``).
     """
-    from zmpgait.plots import plot_terrain_diameter
-    from zmpgait.progress import bar
+    from zmpgait.experiments.figures import plot_terrain_diameter
+    from zmpgait.io.progress import bar
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ import numpy as np
 
 from zmpgait.gait.params import GaitParams, Locus, ParameterError, field_bounds
 from zmpgait.gait.planners import make_planner
-from zmpgait.metrics import MetricsConfig
+from zmpgait.measure.metrics import MetricsConfig
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
 
 MAX_LIFT_STEP = 8.0  # [mm] largest raise of the front lift per step of match_clearance
@@ -24,14 +24,14 @@ def _front_lift(gait: GaitParams, lift: float) -> GaitParams:
 def flat_clearance(sim: Simulator, gait: GaitParams, duration: float = 6.0
                    ) -> dict[str, Any]:
     """One deterministic trial of ``gait`` on ``sim``'s flat carpet: its swing
-    clearance (:func:`zmpgait.clearance.swing_clearance`, up to a fall) and the
+    clearance (:func:`zmpgait.measure.clearance.swing_clearance`, up to a fall) and the
     measured speed [mm/s].
 
     Raises:
         ParameterError: the gait cannot walk (unreachable targets) or falls.
     """
-    from zmpgait.clearance import swing_clearance
-    from zmpgait.metrics import measure
+    from zmpgait.measure.clearance import swing_clearance
+    from zmpgait.measure.metrics import measure
 
     tr = sim.run([make_planner(gait, sim.robot)], TrialConfig(duration=duration), [0])[0]
     if isinstance(tr, TrialFailure):

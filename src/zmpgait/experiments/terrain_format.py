@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from zmpgait.terrain import RULES
+from zmpgait.sim.terrain import RULES
 
 PAPER_TABLE1 = {  # docs/method.md section 4.3, Table 1: (speed, full, partial, trials)
     "zmp": [(200, 16, 9, 30), (300, 16, 6, 30), (400, 20, 9, 30)],

@@ -30,7 +30,7 @@ kinematic trot's (which fails every walk the real robot played with).
    spread), falls, δ, lane, σ and μ are reported beside the paper's 455 mm/s
    and the best published real ERS-7 walks, and whether it passes.
 5. Band (``band``): the servo constants are identified only within bands
-   (:data:`zmpgait.calibration.CALIBRATED`, docs/calibration.md). On each
+   (:data:`zmpgait.sim.calibration.CALIBRATED`, docs/calibration.md). On each
    band's low and high end (one constant there, the others at the fit), and at
    the fit itself, the best gait's step length is searched for the fastest
    *stable* version of it
@@ -75,7 +75,7 @@ from zmpgait.experiments.topspeed_criterion import (
 from zmpgait.experiments.topspeed_format import format_topspeed
 from zmpgait.gait.io import dump_gait, gait_from_dict, load_gait
 from zmpgait.gait.params import GaitParams
-from zmpgait.jsonio import write_json
+from zmpgait.io.jsonio import write_json
 from zmpgait.sim.trial import Simulator, TrialConfig
 
 __all__ = ["TopSpeedConfig", "run_topspeed", "run_topspeed_band", "run_topspeed_presets"]
@@ -102,7 +102,7 @@ def _write(result: dict[str, Any], out: Path) -> None:
     write_json(out / "topspeed.json", result)
     (out / "topspeed.md").write_text(format_topspeed(result))
     if "band" in result:
-        from zmpgait.plots import plot_topspeed_band
+        from zmpgait.experiments.figures import plot_topspeed_band
 
         plot_topspeed_band(result["band"], out / "topspeed_band.png")
 
@@ -213,9 +213,9 @@ def run_topspeed(seed_gait: GaitParams, reference: GaitParams, cfg: TopSpeedConf
     """Limits (for a criterion with them), the presets' checks (``cfg.presets``),
     the constrained evolution, the final check and (``cfg.band``) the band over
     the calibrated constants (from ``calibration``, a ``calibration.json``, or
-    the recorded :data:`~zmpgait.calibration.CALIBRATED`); writes the results.
+    the recorded :data:`~zmpgait.sim.calibration.CALIBRATED`); writes the results.
     ``reference`` is the kinematic gait of ``sigma-mu-310``'s limits."""
-    from zmpgait.progress import bar
+    from zmpgait.io.progress import bar
 
     out = Path(out)
     if cfg.band:  # a bad calibration file stops here, before any simulation

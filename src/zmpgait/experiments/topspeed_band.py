@@ -13,15 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from zmpgait.calibration import (
-    CALIBRATED,
-    Band,
-    current_value,
-    load_bands,
-    load_draws,
-    recorded_draws,
-    variant_of,
-)
 from zmpgait.errors import ParameterError
 from zmpgait.evolution import check as gait_check
 from zmpgait.experiments.psd import match_speed
@@ -35,6 +26,15 @@ from zmpgait.experiments.topspeed_criterion import (
     judged,
 )
 from zmpgait.gait.params import GaitParams, Locus, field_bounds
+from zmpgait.sim.calibration import (
+    CALIBRATED,
+    Band,
+    current_value,
+    load_bands,
+    load_draws,
+    recorded_draws,
+    variant_of,
+)
 from zmpgait.sim.trial import Simulator
 
 
@@ -159,7 +159,7 @@ def band_variants(bands: Sequence[Band], names: Sequence[str],
     """(robot, constants) of every robot the band search walks: the fit
     (``"fit"``, None) first, then ``n`` joint draws of the calibration's
     posterior (``"draw K"``, the constants of ``names`` in draw K), evenly
-    strided through ``draws`` (default :func:`~zmpgait.calibration.recorded_draws`).
+    strided through ``draws`` (default :func:`~zmpgait.sim.calibration.recorded_draws`).
 
     Raises:
         ParameterError: a constant of ``names`` has no band, or its band's fit is
@@ -351,6 +351,6 @@ def bands_of(calibration: str | Path | None
              ) -> tuple[tuple[Band, ...], str, tuple[dict[str, float], ...]]:
     """(bands, source, joint draws): the recorded ones, or those of a ``calibration.json``."""
     if calibration is None:
-        return (CALIBRATED, "recorded: zmpgait.calibration.CALIBRATED (docs/calibration.md)",
+        return (CALIBRATED, "recorded: zmpgait.sim.calibration.CALIBRATED (docs/calibration.md)",
                 recorded_draws())
     return load_bands(calibration), str(calibration), load_draws(calibration)

@@ -70,7 +70,7 @@ class TopSpeedConfig:
         seed: the evolution's seed.
         band: measure the top stable speed on the calibrated bands' edges.
         band_constants: the constants the band varies (names of
-            :data:`zmpgait.calibration.CONSTANTS`; default the three servo ones),
+            :data:`zmpgait.sim.calibration.CONSTANTS`; default the three servo ones),
             together, as the calibration's joint draws give them; the others at
             the fit.
         band_draws: the joint posterior draws walked (evenly strided through the
@@ -134,7 +134,7 @@ class TopSpeedConfig:
                                  f"{MIN_TRIALS} (the stability check needs at least "
                                  f"{MIN_TRIALS} perturbed trials)")
         self.check_config()  # the check's rules, checked here
-        from zmpgait.calibration import CONSTANTS
+        from zmpgait.sim.calibration import CONSTANTS
 
         known = [c.name for c in CONSTANTS]
         for name in self.band_constants:

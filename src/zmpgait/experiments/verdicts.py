@@ -206,7 +206,7 @@ def _psd_split_words(psd: dict[str, Any]) -> tuple[str, str] | None:
 
 def newcombe_interval(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
     """95 % interval of p1 - p2 from the two Wilson intervals (Newcombe 1998, method 10)."""
-    from zmpgait.terrain import wilson_interval
+    from zmpgait.sim.terrain import wilson_interval
 
     p1, p2 = k1 / n1, k2 / n2
     l1, u1 = wilson_interval(k1, n1)

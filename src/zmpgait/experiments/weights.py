@@ -40,8 +40,8 @@ import numpy as np
 from zmpgait.errors import ParameterError
 from zmpgait.evolution.config import EvolveConfig
 from zmpgait.experiments.learning import LearningConfig, run_learning
-from zmpgait.jsonio import write_json
-from zmpgait.metrics import FitnessWeights
+from zmpgait.io.jsonio import write_json
+from zmpgait.measure.metrics import FitnessWeights
 
 WEIGHTINGS: dict[str, FitnessWeights | None] = {
     "robot": FitnessWeights(),
@@ -173,7 +173,7 @@ def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False,
             "weightings": rows}
     write_json(out / "weights.json", data)
     (out / "weights.md").write_text(format_weights(data))
-    from zmpgait.plots import plot_weights
+    from zmpgait.experiments.figures import plot_weights
 
     plot_weights(data, out / "weights.png")
     return data

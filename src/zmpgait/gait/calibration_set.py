@@ -25,7 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from zmpgait.gait.params import GaitParams
-from zmpgait.gait.presets import (
+from zmpgait.gait.published import (
     FRAME,
     runswift_fastforward_raw,
     runswift_normal_raw,

@@ -10,7 +10,6 @@ into the body frame through the posture's pitch, then into joint angles by IK.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,6 +19,7 @@ from zmpgait.gait.locus import leg_phase, stance_swing
 from zmpgait.gait.params import GaitParams
 from zmpgait.robot.ers7 import LEGS, RobotDescription, leg_side
 from zmpgait.robot.kinematics import (
+    BodyPose,
     UnreachableError,
     body_ik,
     hip_position,
@@ -30,19 +30,6 @@ from zmpgait.robot.kinematics import (
 
 class InfeasibleGait(ZmpgaitError, ValueError):
     """A gait whose paw targets the legs cannot reach."""
-
-
-@dataclass(frozen=True)
-class BodyPose:
-    """Nominal body pose of a posture.
-
-    Attributes:
-        height: body-origin height above ground [m].
-        pitch: head-down pitch [rad] (rotation about +y).
-    """
-
-    height: float
-    pitch: float
 
 
 def body_pose(gait: GaitParams, robot: RobotDescription) -> BodyPose:

@@ -14,83 +14,19 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from zmpgait.errors import ParameterError
+from zmpgait.gait.fields import (
+    Bounds,
+    Choices,
+    _Group,
+    bounded,
+    choice,
+    field_bounds,
+    field_choices,
+)
 
-__all__ = ["ParameterError"]  # re-exported: the gait modules' error type
-
-
-@dataclass(frozen=True)
-class Bounds:
-    """Allowed closed range and unit of one parameter."""
-
-    low: float
-    high: float
-    unit: str
-    doc: str
-
-    def describe(self) -> str:
-        unit = f" {self.unit}" if self.unit else ""
-        return f"[{self.low:g}, {self.high:g}]{unit}"
-
-
-def bounded(default: float, low: float, high: float, unit: str, doc: str) -> Any:
-    """A dataclass field with bounds, unit and a one-line meaning."""
-    return dataclasses.field(
-        default=default, metadata={"bounds": Bounds(low, high, unit, doc)}
-    )
-
-
-def field_bounds(cls: type) -> dict[str, Bounds]:
-    """Name -> :class:`Bounds` of every bounded (numeric) field of a parameter group."""
-    return {f.name: f.metadata["bounds"] for f in dataclasses.fields(cls)
-            if "bounds" in f.metadata}
-
-
-@dataclass(frozen=True)
-class Choices:
-    """Allowed values of one named-option parameter."""
-
-    options: tuple[str, ...]
-    doc: str
-
-
-def choice(default: str, options: tuple[str, ...], doc: str) -> Any:
-    """A dataclass field taking one of ``options`` (a string)."""
-    return dataclasses.field(default=default, metadata={"choices": Choices(options, doc)})
-
-
-def field_choices(cls: type) -> dict[str, Choices]:
-    """Name -> :class:`Choices` of every named-option field of a parameter group."""
-    return {f.name: f.metadata["choices"] for f in dataclasses.fields(cls)
-            if "choices" in f.metadata}
-
-
-class _Group:
-    """Mixin: validate every bounded field at construction (no overrides)."""
-
-    section: ClassVar[str]
-
-    def __post_init__(self) -> None:
-        for name, b in field_bounds(type(self)).items():
-            value = getattr(self, name)
-            where = f"{self.section}.{name}"
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ParameterError(
-                    f"{where} = {value!r} has type {type(value).__name__}; expected a number "
-                    f"in {b.describe()}"
-                )
-            if not (abs(value) < 1e300 and math.isfinite(value)) or not (
-                    b.low <= value <= b.high):
-                shown = repr(value) if len(repr(value)) < 40 else f"{repr(value)[:20]}..."
-                raise ParameterError(
-                    f"{where} = {shown} is out of bounds; allowed {b.describe()}"
-                )
-            object.__setattr__(self, name, float(value))
-        for name, c in field_choices(type(self)).items():
-            value = getattr(self, name)
-            if value not in c.options:
-                raise ParameterError(
-                    f"{self.section}.{name} = {value!r} is unknown; allowed: "
-                    + ", ".join(c.options))
+# re-exported: the gait modules' error type, and the field helpers
+__all__ = ["Bounds", "Choices", "ParameterError", "bounded", "choice", "field_bounds",
+           "field_choices"]
 
 
 FORE_CONTACTS = ("paw", "forearm")
@@ -407,8 +343,6 @@ class GaitParams:
         Raises:
             ParameterError: an unknown field, or a value out of its bounds.
         """
-        from zmpgait.gait.io import gait_from_dict
-
         nested: dict[str, Any] = {}
         for key, value in changes.items():
             group, dot, name = key.partition(".")
@@ -437,3 +371,62 @@ class GaitParams:
                 value = getattr(group, f.name)
                 out[g][f.name] = list(value) if isinstance(value, tuple) else value
         return out
+
+
+_GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus, "zmp": ZmpParams}
+_TOP_KEYS = ("name", "planner", "ik_limits")
+
+_LEGACY: dict[str, dict[str, dict[str, object]]] = {
+    # 0.1 key -> the keys it sets (None: the old value), and fixed companions
+    "timing": {"duty_factor": {"fore_duty_factor": None, "hind_duty_factor": None}},
+    "locus": {"swing_shape": {"fore_exponent": None, "hind_exponent": None,
+                              "fore_shape": "cycloid", "hind_shape": "cycloid"}},
+}
+
+
+def _upgrade(section: str, values: dict[str, Any]) -> dict[str, Any]:
+    """Translate the 0.1 keys of one table (see module doc)."""
+    out = dict(values)
+    for old, new in _LEGACY.get(section, {}).items():
+        if old not in out:
+            continue
+        value = out.pop(old)
+        clash = [k for k in new if k in values]
+        if clash:
+            raise ParameterError(
+                f"{section}.{old} (zmpgait 0.1) and {section}.{clash[0]} are both given; "
+                f"{section}.{old} now means " + ", ".join(
+                    f"{section}.{k}" for k, v in new.items() if v is None) + ": keep one")
+        out.update({k: value if v is None else v for k, v in new.items()})
+    return out
+
+
+def gait_from_dict(data: dict[str, Any], base: GaitParams | None = None) -> GaitParams:
+    """Build a gait from a nested dict, filling gaps from ``base``."""
+    base = base or GaitParams()
+    unknown = sorted(set(data) - {*_TOP_KEYS, *_GROUP_TYPES})
+    if unknown:
+        raise ParameterError(
+            f"unknown key {unknown[0]!r}; allowed top-level keys: " + ", ".join(_TOP_KEYS)
+            + ", " + ", ".join(_GROUP_TYPES)
+        )
+    groups = {}
+    for section, cls in _GROUP_TYPES.items():
+        values = data.get(section, {})
+        if not isinstance(values, dict):
+            raise ParameterError(f"{section} must be a table, got {values!r}")
+        values = _upgrade(section, values)
+        names = [f.name for f in dataclasses.fields(cls)]
+        for key in values:
+            if key not in names:
+                raise ParameterError(
+                    f"unknown key {section}.{key!r}; allowed: {', '.join(names)}"
+                )
+        groups[section] = dataclasses.replace(getattr(base, section), **values)
+    top = {}
+    for key in _TOP_KEYS:
+        value = data.get(key, getattr(base, key))
+        if not isinstance(value, str):
+            raise ParameterError(f"{key} = {value!r} must be a string")
+        top[key] = value
+    return GaitParams(**top, **groups)

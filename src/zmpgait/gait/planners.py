@@ -8,10 +8,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from zmpgait.gait.kinematic import BodyPose, KinematicTrot
+from zmpgait.gait.kinematic import KinematicTrot
 from zmpgait.gait.params import GaitParams, ParameterError
 from zmpgait.gait.zmp import ZmpTrot
 from zmpgait.robot.ers7 import RobotDescription
+from zmpgait.robot.kinematics import BodyPose
 
 PLANNERS: dict[str, type[KinematicTrot]] = {"kinematic": KinematicTrot, "zmp": ZmpTrot}
 """Gait planners by name."""

@@ -35,6 +35,20 @@ from numpy.typing import ArrayLike, NDArray
 from zmpgait.errors import ParameterError, ZmpgaitError
 from zmpgait.robot.ers7 import LEGS, LegGeometry, RobotDescription, leg_side
 
+
+@dataclass(frozen=True)
+class BodyPose:
+    """Nominal body pose of a posture.
+
+    Attributes:
+        height: body-origin height above ground [m].
+        pitch: head-down pitch [rad] (rotation about +y).
+    """
+
+    height: float
+    pitch: float
+
+
 _LIMIT_TOL = 1e-9  # [rad] floating-point slack on the joint limits
 
 

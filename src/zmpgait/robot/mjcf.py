@@ -1,7 +1,7 @@
 """MJCF of the ERS-7, generated from a :class:`~zmpgait.robot.ers7.RobotDescription`.
 
 The robot is one ``<mujoco>`` document (``robot.xml``); the world it stands in
-(floor, lights) is added by :mod:`zmpgait.world`. Names the rest of the code
+(floor, lights) is added by :mod:`zmpgait.sim.world`. Names the rest of the code
 relies on:
 
 - bodies ``trunk``, ``head``, ``{leg}_rotator``, ``{leg}_thigh``, ``{leg}_shank``;
@@ -167,7 +167,7 @@ def robot_mjcf(robot: RobotDescription, timestep: float = 0.002) -> ET.Element:
     _sub(default, "position", forcerange=_v((-s.torque_limit, s.torque_limit)))
     # The robot's plastic casing (every collision shape but the rubber paws)
     # meets the floor with its own friction, set by the world: priority over
-    # the floor, whose friction is the paws' [see zmpgait.world].
+    # the floor, whose friction is the paws' [see zmpgait.sim.world].
     casing = _sub(default, "default", **{"class": CASING_CLASS})
     _sub(casing, "geom", priority=2)
 

@@ -21,10 +21,10 @@ from mujoco import rollout
 from numpy.typing import NDArray
 
 from zmpgait.errors import ParameterError
-from zmpgait.gait.kinematic import BodyPose
 from zmpgait.robot.ers7 import LEGS, RobotDescription, ers7
+from zmpgait.robot.kinematics import BodyPose
 from zmpgait.sim.trace import SensorLayout, Trace
-from zmpgait.world import World, build_model, carpet
+from zmpgait.sim.world import World, build_model, carpet
 
 
 class Planner(Protocol):

@@ -12,7 +12,7 @@ How a batch runs:
 
 - the trial models' differing fields (a randomised robot per trial) become
   per-world fields of one Warp model, where MuJoCo Warp allows it (masses,
-  frictions, servo gains and limits: every field :mod:`zmpgait.randomize`
+  frictions, servo gains and limits: every field :mod:`zmpgait.sim.randomize`
   changes); models that differ elsewhere run as separate batches;
 - one motion frame (the servo target held for ``n_sub`` physics steps, then
   each step's state and sensors recorded on the device) is captured once as a

@@ -1,0 +1,94 @@
+"""The command line's application object and what every command shares: the
+one-line user errors, ``--json`` output, the evaluator options, list parsers."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from zmpgait.errors import ParameterError, ZmpgaitError
+from zmpgait.io.jsonio import dumps as strict_json
+
+app = typer.Typer(
+    add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
+    rich_markup_mode=None,  # units like [mm/s] are text, not markup
+    help="Evolve and measure ZMP-planned trot gaits of a simulated AIBO ERS-7.",
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from zmpgait import __version__
+        from zmpgait.io.provenance import git_commit
+
+        commit = git_commit()
+        typer.echo(f"zmpgait {__version__}" + (f" (commit {commit})" if commit else ""))
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True,
+        help="print the version (and the git commit of a checkout) and exit")] = False,
+) -> None:
+    """Evolve and measure ZMP-planned trot gaits of a simulated AIBO ERS-7."""
+
+
+JsonOut = Annotated[bool, typer.Option(
+    "--json", help="print the result as one JSON object instead of the summary")]
+EvaluatorOpt = Annotated[str | None, typer.Option(
+    help="the evolutions' backend: process, threaded, serial or ray (all give the same "
+         "fitnesses), or warp (one MuJoCo Warp batch; agrees within the trial noise)  "
+         "[default: process]")]
+AddressOpt = Annotated[str | None, typer.Option(
+    help="with --evaluator ray: the Ray cluster, HEAD:6379  [default: a local Ray]")]
+
+
+def _echo_json_file(path: Path) -> None:
+    """Print a result file the command wrote as one line of JSON."""
+    import json
+
+    typer.echo(strict_json(json.loads(path.read_text())))
+
+
+@contextlib.contextmanager
+def user_errors() -> Iterator[None]:
+    """Print a user error (the project's own, or the file system's) as one line
+    and exit 2; any other exception is a bug and keeps its traceback."""
+    try:
+        yield
+    except (ZmpgaitError, OSError) as exc:
+        typer.echo(f"zmpgait: error: {exc}", err=True)
+        raise typer.Exit(2) from None
+
+
+def _execution(evaluator: str | None, address: str | None, base: Any = None) -> Any:
+    """``base`` (default: the built-in config) evaluated by ``--evaluator`` at
+    ``--address``, each checked as a config file's would be."""
+    from zmpgait.evolution.config import EvolveConfig
+
+    cfg = base if base is not None else EvolveConfig()
+    return cfg.with_overrides(evaluator=evaluator, address=address)
+
+
+def _csv(values: list[str] | None, option: str) -> list[str]:
+    """Items of a list option given as ``--opt a,b`` and/or ``--opt a --opt b``."""
+    items = [x.strip() for v in values or [] for x in v.split(",")]
+    if any(not x for x in items):
+        raise ParameterError(f"{option}: an empty item in {','.join(values or [])!r}")
+    return items
+
+
+def _numbers(values: list[str] | None, option: str, unit: str) -> list[float]:
+    out = []
+    for x in _csv(values, option):
+        try:
+            out.append(float(x))
+        except ValueError:
+            raise ParameterError(f"{option}: {x!r} is not a number [{unit}]") from None
+    return out

@@ -1,0 +1,132 @@
+"""``zmpgait bench`` and ``zmpgait calibrate``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from zmpgait.cli.app import (
+    app,
+    user_errors,
+)
+from zmpgait.errors import ParameterError
+from zmpgait.io.jsonio import dumps as strict_json
+
+
+@app.command()
+def bench(
+    evolve_bench: Annotated[bool, typer.Option(
+        "--evolve", help="time a GA population's evaluation instead")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    repeats: Annotated[int, typer.Option(min=1, help="rounds; medians are reported")] = 9,
+    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    threads: Annotated[int | None, typer.Option(help="batch threads (default: all cores)")] = None,
+    evaluator: Annotated[str | None, typer.Option(
+        help="with --evolve: process, threaded, serial, ray or warp (default: evolve's; "
+             "ray and warp are measured next to process, warp's agreement with it too)")] = None,
+    trials: Annotated[int | None, typer.Option(
+        min=1, help="with --evolve: trials per population (warp: worlds per batch)  "
+                    "[default: 16 per thread]")] = None,
+    main_job: Annotated[bool, typer.Option(
+        "--main-job", help="time the phases of the main job (make evolve: evolution, plot, "
+        "video) in fresh processes; --repeats runs (use 3)")] = False,
+    nodes: Annotated[int | None, typer.Option(
+        help="with --evolve --evaluator ray: local Ray clusters of 1..N nodes (threads/N "
+             "CPUs each), each beside the process evaluator")] = None,
+) -> None:
+    """Time a bare mj_step loop, one trial, and a batch of trials, side by side.
+
+    With --evolve: a GA population's evaluation against bare loops on all cores.
+    With --main-job: where the time of make evolve goes, and its ratio to the evaluation.
+    """
+    if main_job:
+        from zmpgait.bench.mainjob import format_main_job, run_main_job_bench
+
+        with user_errors():
+            if evolve_bench:
+                raise ParameterError("--main-job and --evolve are two benchmarks; give one")
+            mj = run_main_job_bench(repeats=repeats)
+        typer.echo(strict_json(mj.as_dict()) if json_out else format_main_job(mj))
+        return
+    from zmpgait.bench import throughput as b
+
+    if nodes is not None:
+        from zmpgait.bench.ray_nodes import format_node_scaling, run_node_scaling
+
+        with user_errors():
+            if not evolve_bench or evaluator != "ray":
+                raise ParameterError(f"--nodes {nodes} is for --evolve --evaluator ray")
+            ns = run_node_scaling(nodes=nodes, threads=threads, duration=duration,
+                                  repeats=repeats)
+        typer.echo(strict_json(ns.as_dict()) if json_out else format_node_scaling(ns))
+        return
+    with user_errors():
+        if evolve_bench:
+            r = b.run_evolve_bench(duration=duration, repeats=repeats, threads=threads,
+                                   evaluator=evaluator, trials=trials)
+            text = b.format_evolve_bench(r)
+        else:
+            if trials is not None:
+                raise ParameterError(f"--trials {trials} is for --evolve")
+            r = b.run_bench(duration=duration, repeats=repeats, threads=threads)
+            text = b.format_bench(r)
+    typer.echo(strict_json(r.as_dict()) if json_out else text)
+
+
+@app.command()
+def calibrate(
+    out: Annotated[Path, typer.Option(help="folder for calibration.json, grid.csv, "
+                                      "calibration.png")] = Path("runs/calibrate"),
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    quick: Annotated[bool, typer.Option(
+        help="two grid values per constant, 3 s walks, 4 draws, no plausibility check (a "
+             "smoke run, not a calibration)")] = False,
+    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    check: Annotated[bool, typer.Option(
+        "--check/--no-check", help="the plausibility check: the published walks' "
+        "families at growing strides, checked for stability")] = True,
+    grid: Annotated[Path | None, typer.Option(
+        help="an earlier run's grid.csv: identify from it instead of walking the grid "
+             "again (same constants, walks and duration)", dir_okay=False)] = None,
+) -> None:
+    """Identify the servo and casing constants jointly from published real-robot walks.
+
+    Walks the fitted walks of the calibration set, as published, on a full grid
+    of the unknown constants; computes their joint posterior (each constant's
+    fit, 5-95 % interval, whether the data identify it, their correlations);
+    predicts the held-out walks at the posterior's draws and each fitted walk
+    from the others (leave-one-out); strides the published walks out to find
+    the fastest stable gait the identified robot allows.
+    """
+    import dataclasses as dc
+
+    from zmpgait.experiments.calibrate import CalibrationConfig, write_calibration
+    from zmpgait.experiments.calibrate import calibrate as run_calibration
+    from zmpgait.experiments.calibrate_format import format_calibration
+
+    with user_errors():
+        if not (0.5 <= duration <= 60):
+            raise ParameterError(f"--duration = {duration:g} s; allowed: 0.5 to 60 s")
+        cfg = CalibrationConfig(duration=duration)
+        if quick:
+            cfg = dc.replace(cfg, constants=tuple(
+                dc.replace(c, grid=(c.grid[1], c.grid[-2])) if not c.held else c
+                for c in cfg.constants), duration=min(duration, 3.0), draws=4, refine=9)
+        if quick or not check:
+            cfg = dc.replace(cfg, check=None)
+        n = math.prod(len(a.values) for a in cfg.axes)
+        say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
+        typer.echo(f"calibrating on {sum(w.fitted for w in cfg.walks)} fitted and "
+                   f"{sum(not w.fitted for w in cfg.walks)} held-out walks, {n} grid "
+                   "points ...", err=True)
+        cal = run_calibration(cfg, progress=say, grid_file=grid)
+        files = write_calibration(cal, out)
+    d = cal.as_dict()
+    if json_out:
+        typer.echo(strict_json(d))
+        return
+    typer.echo(format_calibration(d))
+    typer.echo("wrote " + ", ".join(str(f) for f in files))

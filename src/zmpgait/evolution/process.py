@@ -1,0 +1,144 @@
+"""The ``process`` evaluator: worker processes, one single-threaded simulator each.
+
+The default of ``zmpgait evolve``: every worker takes a contiguous share of
+the population, so the Python part of each evaluation (decoding, ZMP plan,
+IK, trace, metrics) runs in parallel too. Workers are spawned (not forked)
+and exit when their parent dies, even by SIGKILL; a worker that dies breaks
+its pool, and the shares that did not come back run again on a fresh pool
+(:data:`~zmpgait.evolution.evaluate.WORKER_RETRIES` times at most).
+"""
+
+from __future__ import annotations
+
+import itertools
+import multiprocessing as mp
+import os
+import threading
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+
+from zmpgait.evolution.evaluate import (
+    WORKER_RETRIES,
+    Evaluation,
+    PlanCache,
+    WorkerError,
+    evaluate_gaits,
+    plan,
+    trial_simulator,
+)
+from zmpgait.gait.params import GaitParams
+from zmpgait.gait.planners import PlannedTrial
+from zmpgait.measure.metrics import MetricsConfig
+from zmpgait.sim.randomize import RandomizationConfig
+from zmpgait.sim.trial import TrialConfig
+
+_WORKER: dict[str, object] = {}
+
+def _die_with_parent(parent: int) -> None:
+    """Make this worker end when ``parent`` does.
+
+    The kernel's part (``PR_SET_PDEATHSIG``) and SIGINT's being ignored were
+    set on the worker's first import of zmpgait (:mod:`zmpgait`); here, as the
+    portable fallback, a watchdog thread polls the parent's PID every 0.2 s,
+    and a parent already gone ends the worker at once.
+    """
+    if os.getppid() != parent:
+        os._exit(0)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.2)
+            if os.getppid() != parent:
+                os._exit(0)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _worker_init(parent: int, trial: TrialConfig, metrics: MetricsConfig,
+                 rand: RandomizationConfig | None) -> None:
+    _die_with_parent(parent)
+    _WORKER["sim"] = trial_simulator(0, rand)
+    _WORKER["trial"], _WORKER["metrics"] = trial, metrics
+
+
+def _worker_evaluate(gaits: list[GaitParams], seeds: list[int],
+                     planned: list[PlannedTrial | None]) -> list[Evaluation]:
+    return evaluate_gaits(_WORKER["sim"], gaits, seeds,  # type: ignore[arg-type]
+                          _WORKER["trial"], _WORKER["metrics"], planned)  # type: ignore[arg-type]
+
+
+def _worker_plan(gaits: list[GaitParams]) -> list[tuple[str, PlannedTrial | None]]:
+    robot = _WORKER["sim"].robot  # type: ignore[attr-defined]
+    return [plan(g, robot, _WORKER["trial"]) for g in gaits]  # type: ignore[arg-type]
+
+
+class ProcessEvaluator:
+    """The ``process`` backend: worker processes (spawned, not forked).
+
+    A worker that dies (killed, out of memory) breaks its pool: the shares of
+    the population that did not come back are run again on a fresh pool, up
+    to :data:`WORKER_RETRIES` times; each share's result does not depend on
+    the worker that computes it, so the run's files are those of an
+    uninterrupted run.
+    """
+
+    def __init__(self, trial: TrialConfig, metrics: MetricsConfig, workers: int,
+                 rand: RandomizationConfig | None = None) -> None:
+        self.workers = max(1, workers)
+        self.trial, self.metrics, self.rand = trial, metrics, rand
+        self.restarts = 0
+        self.plans = PlanCache()
+        self.pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        from zmpgait import PARENT_ENV
+
+        os.environ[PARENT_ENV] = str(os.getpid())  # the workers inherit it (zmpgait/__init__)
+        pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                   initializer=_worker_init,
+                                   initargs=(os.getpid(), self.trial, self.metrics, self.rand))
+        for _ in range(self.workers):  # start them now: they import while the GA draws
+            pool.submit(os.getpid)
+        return pool
+
+    def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
+        return self._map(_worker_evaluate, gaits, seeds, self.plans.take(gaits))
+
+    def plannable(self, gaits: Sequence[GaitParams]) -> list[str]:
+        return self.plans.keep(gaits, self._map(_worker_plan, gaits))
+
+    def _map(self, fn, *columns: Sequence) -> list:
+        """``fn`` over contiguous shares of ``columns``, one share per worker,
+        the results in order; shares lost with a dead worker run again."""
+        from concurrent.futures.process import BrokenProcessPool
+
+        n = len(columns[0])
+        bounds = [round(k * n / self.workers) for k in range(self.workers + 1)]
+        shares = [(a, b) for a, b in itertools.pairwise(bounds) if b > a]
+        done: dict[tuple[int, int], list] = {}
+        for _ in range(WORKER_RETRIES + 1):
+            broken = False
+            try:  # a worker that died between rounds breaks the pool at submit
+                jobs = {share: self.pool.submit(fn, *(list(c[share[0]:share[1]])
+                                                      for c in columns))
+                        for share in shares if share not in done}
+            except BrokenProcessPool:
+                jobs, broken = {}, True
+            for share, job in jobs.items():
+                try:
+                    done[share] = job.result()
+                except BrokenProcessPool:
+                    broken = True
+            if not broken:
+                return [e for share in shares for e in done[share]]
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.restarts += 1
+            self.pool = self._new_pool()
+        lost = [f"{a}-{b - 1}" for a, b in shares if (a, b) not in done]
+        raise WorkerError(f"worker processes died {WORKER_RETRIES + 1} times evaluating "
+                          f"individuals {', '.join(lost)} of this round; the last checkpoint "
+                          "is intact: continue with zmpgait evolve --resume RUN_DIR")
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)

@@ -1,0 +1,140 @@
+"""One walking trial of a gait, end to end: plan, simulate, measure, write.
+
+:func:`run_walk` is what ``zmpgait walk`` calls and what tests call.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from zmpgait.gait.io import dump_gait, load_gait
+from zmpgait.gait.kinematic import InfeasibleGait
+from zmpgait.gait.params import GaitParams, ParameterError
+from zmpgait.gait.planners import make_planner
+from zmpgait.gait.presets import DEFAULT_PRESET, preset
+from zmpgait.gait.steer import Beacon, steered_trial
+from zmpgait.gait.zmp import ZmpTrot
+from zmpgait.io.jsonio import write_json
+from zmpgait.measure.metrics import Metrics, MetricsConfig, measure
+from zmpgait.robot.ers7 import RobotDescription
+from zmpgait.sim.trace import Trace
+from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
+from zmpgait.zmp.tracking import PlanTracking, lateral, plan_tracking
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """A gait, its trace and its metrics."""
+
+    gait: GaitParams
+    planner: str
+    trace: Trace
+    metrics: Metrics
+    ik_clipped_fraction: float = 0.0
+    tracking: PlanTracking | None = None
+
+    def summary(self) -> dict[str, object]:
+        track = {} if self.tracking is None else self.tracking.as_dict()
+        return {"gait": self.gait.name, "planner": self.planner,
+                "planned_speed_mm_s": self.gait.planned_speed,
+                "planned_lateral_speed_mm_s": self.gait.planned_lateral_speed,
+                "planned_turn_rate_deg_s": self.gait.planned_turn_rate,
+                "ik_limits": self.gait.ik_limits,
+                "ik_clipped_fraction": self.ik_clipped_fraction, **self.metrics.as_dict(),
+                **track}
+
+
+def tracking(trace: Trace, gait: GaitParams, robot: RobotDescription,
+             metrics: MetricsConfig | None = None) -> PlanTracking | None:
+    """How the trial's CoM and CoP follow the ZMP plan of ``gait``
+    (:func:`~zmpgait.zmp.tracking.plan_tracking`), whichever planner walked it:
+    for the kinematic planner, against the plan it would have walked (the
+    sway the LIPM asks for); None where the gait has no ZMP plan."""
+    try:
+        plan = ZmpTrot(dataclasses.replace(gait, planner="zmp"), robot).plan
+    except InfeasibleGait:
+        return None
+    cfg = metrics or MetricsConfig()
+    t_gait = trace.t - trace.ramp_start
+    yaw0 = float(trace.yaw[0])
+    return plan_tracking(trace.t, lateral(trace.com, yaw0), lateral(trace.cop, yaw0),
+                         plan.sway(t_gait)[:, 1], plan.zmp_at(t_gait)[:, 1],
+                         trace.walk_start + cfg.skip, gait.timing.period)
+
+
+def resolve_gait(preset_name: str | None = None, gait_file: str | Path | None = None,
+                 speed: float | None = None, planner: str | None = None, *,
+                 left: float | None = None, turn: float | None = None) -> GaitParams:
+    """The gait from a preset or a file, with an optional walk command: forward
+    ``speed`` [mm/s], ``left`` [mm/s, to the left] and ``turn`` [deg/s,
+    counter-clockwise] (:meth:`~zmpgait.gait.params.GaitParams.with_command`;
+    None keeps the gait's own).
+
+    With neither, the default preset of ``planner`` (``trot`` or ``zmp-trot``).
+    """
+    if preset_name is not None and gait_file is not None:
+        raise ParameterError("give either a preset or a gait file, not both")
+    if planner is not None and planner not in DEFAULT_PRESET:
+        raise ParameterError(f"unknown planner {planner!r}; known: {', '.join(DEFAULT_PRESET)}")
+    if gait_file is not None:
+        gait = load_gait(gait_file)
+    else:
+        gait = preset(preset_name or DEFAULT_PRESET[planner or "kinematic"])
+    return gait.with_command(forward_mm_s=speed, left_mm_s=left, turn_deg_s=turn)
+
+
+def run_walk(gait: GaitParams, planner: str | None = None, trial: TrialConfig | None = None,
+             metrics: MetricsConfig | None = None, sim: Simulator | None = None,
+             beacon: Beacon | None = None) -> WalkResult:
+    """Simulate and measure one trial of ``gait`` with ``planner`` (default: its own);
+    with ``beacon``, steered at it (:func:`zmpgait.gait.steer.steered_trial`).
+
+    Raises:
+        ParameterError: unknown planner.
+        InfeasibleGait: the gait's paw targets are unreachable.
+    """
+    planner = planner or gait.planner
+    trial = trial or TrialConfig()
+    own = sim is None
+    sim = sim or Simulator(nthread=0)
+    try:
+        plan = make_planner(gait, sim.robot, planner)
+        out = (sim.run_one(plan, trial) if beacon is None
+               else steered_trial(sim, gait, trial, beacon, planner))
+    finally:
+        if own:
+            sim.close()
+    if isinstance(out, TrialFailure):
+        raise InfeasibleGait(out.reason)
+    return WalkResult(gait, planner, out, measure(out, gait.timing.period, metrics, sim.robot),
+                      ik_clipped_fraction=plan.clipped_fraction,
+                      tracking=tracking(out, gait, sim.robot, metrics))
+
+
+def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
+    """Write metrics.json, gait.toml, trace.npz and walk.png into ``out_dir``."""
+    from zmpgait.experiments.figures import plot_walk
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    files.append(write_json(out / "metrics.json", result.summary(), indent=2))
+    p = out / "gait.toml"
+    p.write_text(dump_gait(result.gait))
+    files.append(p)
+    p = out / "trace.npz"
+    tr = result.trace
+    arrays = {k: getattr(tr, k) for k in (
+        "t", "accel", "gyro", "head_gyro", "trunk_pos", "trunk_quat", "com", "contact",
+        "contact_force", "contact_pos", "qpos", "ctrl", "cam_t", "cam_pose",
+        "shank_contact", "shank_force", "shank_pos") if getattr(tr, k) is not None}
+    np.savez_compressed(p, **arrays, ramp_start=tr.ramp_start, walk_start=tr.walk_start,
+                        frame=tr.frame)
+    files.append(p)
+    files.append(plot_walk(tr, result.metrics, out / "walk.png",
+                           title=f"{result.gait.name} ({result.planner}):"))
+    return files

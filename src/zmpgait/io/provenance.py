@@ -1,0 +1,75 @@
+"""Where a result came from: software versions, commit, platform, command, time.
+
+Every JSON file the project writes carries :func:`provenance` under the key
+``provenance`` (see :func:`zmpgait.io.jsonio.write_json`), and the report shows
+it, so that a number can be traced to the code and libraries that made it.
+"""
+
+from __future__ import annotations
+
+import functools
+import platform
+import shlex
+import subprocess
+import sys
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+LIBRARIES = ("mujoco", "numpy", "scipy", "matplotlib")
+"""Libraries whose versions decide the numbers (simulation, maths, figures)."""
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+@functools.cache
+def git_commit() -> str | None:
+    """Commit of the checkout the package runs from (``+dirty`` with local
+    changes), or None when it is not run from a git checkout."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return None
+    try:
+        def git(*args: str) -> str:
+            return subprocess.run(["git", "-C", str(root), *args], capture_output=True,
+                                  text=True, check=True, timeout=10).stdout.strip()
+
+        commit = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", "src")
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit + ("+dirty" if dirty else "")
+
+
+@functools.cache
+def _static() -> dict[str, Any]:
+    from zmpgait import __version__
+
+    return {"zmpgait_version": __version__, "git_commit": git_commit(),
+            **{f"{lib}_version": _version(lib) for lib in LIBRARIES},
+            "python_version": platform.python_version(),
+            "platform": platform.platform()}
+
+
+def provenance() -> dict[str, Any]:
+    """Versions, commit, platform, this process's command line and the UTC time."""
+    argv = [Path(sys.argv[0]).name, *sys.argv[1:]] if sys.argv and sys.argv[0] else []
+    return {**_static(), "command": shlex.join(argv),
+            "utc_time": datetime.now(UTC).isoformat(timespec="seconds")}
+
+
+def describe(p: dict[str, Any]) -> str:
+    """One line of a provenance record, for reports and ``zmpgait runs``."""
+    commit = p.get("git_commit")
+    return (f"zmpgait {p.get('zmpgait_version')}"
+            + (f" ({commit[:12]}{'+dirty' if commit.endswith('+dirty') else ''})"
+               if commit else "")
+            + f", MuJoCo {p.get('mujoco_version')}, NumPy {p.get('numpy_version')}, "
+              f"SciPy {p.get('scipy_version')}, Python {p.get('python_version')} on "
+              f"{p.get('platform')}, {p.get('utc_time')}: {p.get('command')}")
