@@ -6,7 +6,7 @@ and the stages below it, never one above, and no chain of imports may come
 back to where it started. :func:`violations` checks both on the source (every
 ``import``, at module level or inside a function); :func:`mermaid` draws the
 stages and the imports between them for docs/architecture.md. The tests
-(tests/test_layout.py) hold the code to both and the document to the picture.
+(tests/apps/test_layout.py) hold the code to both and the document to the picture.
 
 Run ``python -m zmpgait.layout`` to print the picture, ``--write
 docs/architecture.md`` to update the page, or ``--check`` to list what breaks

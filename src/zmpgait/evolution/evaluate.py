@@ -2,7 +2,7 @@
 
 Every backend computes the same :func:`evaluate_gaits` on the same inputs, and
 a trial's physics does not depend on the thread or process that runs it, so
-all backends give bit-identical fitnesses (tests/test_evolve.py).
+all backends give bit-identical fitnesses (tests/evolution/test_evolve.py).
 
 - ``serial``: one :class:`~zmpgait.sim.trial.Simulator` on the calling thread;
 - ``threaded``: one Simulator whose rollout threads span all cores;

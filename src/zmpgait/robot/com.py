@@ -2,7 +2,7 @@
 
 Mirrors the inertials of :mod:`zmpgait.robot.mjcf`: trunk and head as rigid
 masses, each leg link's mass 40 mm down the link ([Wb]); the compiled model's
-``subtree_com`` agrees exactly (tests/test_zmp.py).
+``subtree_com`` agrees exactly (tests/gait/test_zmp_gait.py).
 """
 
 from __future__ import annotations

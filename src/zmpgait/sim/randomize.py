@@ -32,7 +32,7 @@ compiled model; the gait's controls stay those planned for the nominal robot
 
 A component whose range is 0 leaves the model untouched, so an all-zero
 config gives bit-identical trials to :class:`~zmpgait.sim.trial.Simulator`
-(tests/test_randomize.py).
+(tests/sim/test_randomize.py).
 
 :class:`RandomizedSimulator` runs the randomised trials; every evaluator
 backend takes a :class:`RandomizationConfig` and runs its trials on one

@@ -21,7 +21,7 @@ How a batch runs:
   frames;
 - MuJoCo Warp computes in single precision: a trial agrees with the C
   backend's within the trial-to-trial noise (speed within 1 %, σ within 5 %,
-  the same falls; tests/test_warp.py), not bit for bit;
+  the same falls; tests/sim/test_warp.py), not bit for bit;
 - a world whose state becomes non-finite or huge is treated as C's MuJoCo
   treats a diverged simulation (its time restarts at 0), so the trace reports
   it as diverged at that instant.

@@ -123,7 +123,7 @@ def scene_mjcf(robot: RobotDescription, world: World) -> ET.Element:
         # Flat carpet: one constraint island (the robot) and 18 collision geoms
         # against one plane, so the island decomposition and the midphase
         # (bounding-volume trees within a body pair) only cost time: off, they
-        # change no trial by a bit (tests/test_world.py) and save 4-8 % of a step
+        # change no trial by a bit (tests/sim/test_trial.py) and save 4-8 % of a step
         # (zmpgait bench). Stick worlds keep both: loose sticks sleep, which
         # needs islands, and a field's world body holds dozens of geoms.
         option = root.find("option")

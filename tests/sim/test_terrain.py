@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tests.test_metrics import synthetic
+from tests.measure.test_metrics import synthetic
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import trot
 from zmpgait.sim.terrain import (

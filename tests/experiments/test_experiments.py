@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.test_metrics import synthetic
+from tests.measure.test_metrics import synthetic
 from zmpgait.evolution.config import EvolveConfig
 from zmpgait.experiments.learning import LearningConfig, run_learning
 from zmpgait.experiments.psd import PsdConfig, accel_psd, band_power, run_psd

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from zmpgait import layout
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "architecture.md"
 
 
 def test_no_circles_and_no_upward_imports():
@@ -35,3 +35,18 @@ def test_the_architecture_page_shows_the_stages_as_the_code_has_them():
     block = text.split("```mermaid\n", 1)[1].split("```", 1)[0].strip()
     assert block == layout.mermaid().strip(), (
         "docs/architecture.md is stale: python -m zmpgait.layout --write docs/architecture.md")
+
+
+def test_no_module_is_over_500_lines():
+    long = {str(p.relative_to(layout.package_root().parent)): n
+            for p in layout.package_root().rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 500}
+    assert long == {}
+
+
+def test_the_tests_mirror_the_stages():
+    """Every test file sits in the folder of a stage (tests/<stage>/)."""
+    tests = Path(__file__).resolve().parents[1]
+    stages = {name for name, _, _ in layout.STAGES}
+    folders = {p.parent.name for p in tests.rglob("test_*.py")}
+    assert folders <= stages and not list(tests.glob("test_*.py"))

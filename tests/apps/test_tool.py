@@ -15,7 +15,7 @@ from zmpgait.errors import ParameterError, ZmpgaitError
 from zmpgait.evolution.config import EvolveConfig
 
 runner = CliRunner()
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TINY = """
 [run]
 seed = 1

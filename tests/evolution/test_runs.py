@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_evolve import SMALL
+from tests.evolution.test_evolve import SMALL
 from zmpgait.evolution.config import load_config
 from zmpgait.evolution.run import Evolution, RunFolderError, RunLock
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from tests.test_metrics import synthetic
+from tests.measure.test_metrics import synthetic
 from zmpgait.errors import ParameterError
 from zmpgait.experiments.psd import (
     PsdConfig,
