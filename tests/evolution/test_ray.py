@@ -154,7 +154,13 @@ def test_a_chunk_lost_too_often_stops_the_run_with_one_line(local_ray, serial, m
     ev = RayEvaluator(TRIAL, METRICS, workers=2)
     try:
         pid = ev.pids()[1]
-        threading.Timer(0.4, os.kill, (pid, signal.SIGKILL)).start()
+        os.kill(pid, signal.SIGKILL)  # before the round: its chunk is lost, whatever the timing
+        for _ in range(100):
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
         with pytest.raises(WorkerError) as err:
             ev.evaluate(gaits, list(range(len(gaits))))
         msg = str(err.value)

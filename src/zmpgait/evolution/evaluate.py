@@ -1,12 +1,16 @@
-"""Evaluation of gait populations: one batch of C rollouts, pluggable backends.
+"""Evaluation of gait populations: what every evaluator computes, and the
+simulator-backed ones (``serial``, ``threaded``, ``warp``).
 
-Every backend computes the same :func:`evaluate_gaits` on the same inputs, and
+The evaluators are chosen by name in :mod:`zmpgait.evolution.evaluators`
+(its registry); the ``process`` evaluator is :mod:`zmpgait.evolution.process`,
+the ``ray`` one :mod:`zmpgait.evolution.ray_backend`. Every backend computes
+the same :func:`evaluate_gaits` on the same inputs, and
 a trial's physics does not depend on the thread or process that runs it, so
 all backends give bit-identical fitnesses (tests/evolution/test_evolve.py).
 
 - ``serial``: one :class:`~zmpgait.sim.trial.Simulator` on the calling thread;
 - ``threaded``: one Simulator whose rollout threads span all cores;
-- ``process`` (the default of ``zmpgait evolve``): a pool of worker
+- ``process`` (the default of ``zmpgait evolve``; :mod:`.process`): a pool of worker
   processes, one single-threaded Simulator each, every worker taking a
   contiguous share of the population; the Python part of each evaluation
   (decoding, ZMP plan, IK, trace, metrics) then runs in parallel too, which

@@ -32,7 +32,9 @@ def _version(dist: str) -> str | None:
 def git_commit() -> str | None:
     """Commit of the checkout the package runs from (``+dirty`` with local
     changes), or None when it is not run from a git checkout."""
-    root = Path(__file__).resolve().parents[2]
+    import zmpgait
+
+    root = Path(zmpgait.__file__).resolve().parents[2]  # src/zmpgait/__init__.py -> checkout
     if not (root / ".git").exists():
         return None
     try:
