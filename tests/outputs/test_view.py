@@ -1,6 +1,7 @@
 """The model folder (``zmpgait model``) and the viewer replay (``zmpgait view``), headless."""
 
 import contextlib
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -30,14 +31,17 @@ def scene():
 
 
 def test_folder_is_menagerie_style(folder):
-    assert sorted(p.name for p in folder.iterdir()) == ["README.md", "robot.xml", "scene.xml"]
+    assert sorted(p.name for p in folder.iterdir()) == ["LICENSE", "README.md", "robot.xml",
+                                                      "scene.xml"]
     text = (folder / "scene.xml").read_text()
     assert '<include file="robot.xml"' in text
     assert "<body" not in text and "<actuator" not in text  # the world only
     robot = (folder / "robot.xml").read_text()
     assert "floor" not in robot and "<light" not in robot and "<visual" not in robot
     readme = (folder / "README.md").read_text()
-    for needle in ("python -m mujoco.viewer --mjcf=scene.xml", "same license as zmpgait",
+    assert (folder / "LICENSE").read_text().startswith(
+        (Path(__file__).resolve().parents[2] / "LICENSE").read_text())
+    for needle in ("python -m mujoco.viewer --mjcf=scene.xml", "Apache License 2.0",
                    "| `rh_j3` |", "N·m/rad", "home"):
         assert needle in readme
     alone = mujoco.MjModel.from_xml_path(str(folder / "robot.xml"))

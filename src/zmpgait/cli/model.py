@@ -16,8 +16,8 @@ from zmpgait.errors import ParameterError
 
 @app.command()
 def model(
-    out: Annotated[Path, typer.Option(help="folder for robot.xml, scene.xml and README.md")]
-    = Path("model"),
+    out: Annotated[Path, typer.Option(
+        help="folder for robot.xml, scene.xml, README.md and LICENSE")] = Path("model"),
 ) -> None:
     """Write the model folder, laid out as in MuJoCo Menagerie.
 

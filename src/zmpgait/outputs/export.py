@@ -4,7 +4,8 @@
   ``home`` keyframe: the standing pose a trial settles in.
 - ``scene.xml``: ``<include file="robot.xml"/>`` and the world only (floor,
   light, sky, visual settings), with a ``<statistic>`` that frames the robot.
-- ``README.md``: what the model is, where its numbers come from, how to view it.
+- ``README.md``: what the model is, where its numbers come from, how to view it;
+- ``LICENSE``: zmpgait's (Apache-2.0).
 
 Both files are cut out of the one element the simulation compiles
 (:func:`zmpgait.sim.world.scene_mjcf`): the parts :func:`zmpgait.robot.mjcf.robot_mjcf`
@@ -34,6 +35,25 @@ HOME_KEY = "home"
 ROBOT_FILE = "robot.xml"
 SCENE_FILE = "scene.xml"
 README_FILE = "README.md"
+LICENSE_FILE = "LICENSE"
+
+
+def package_license() -> str | None:
+    """The text of zmpgait's LICENSE: from the installed package's metadata
+    (``licenses/LICENSE``), or from the checkout it runs from; None if neither
+    has it (the folder's README still names the license)."""
+    import importlib.metadata
+
+    import zmpgait
+
+    try:
+        text = importlib.metadata.distribution("zmpgait").read_text(f"licenses/{LICENSE_FILE}")
+    except importlib.metadata.PackageNotFoundError:
+        text = None
+    if text:
+        return text
+    checkout = Path(zmpgait.__file__).resolve().parents[2] / LICENSE_FILE
+    return checkout.read_text(encoding="utf-8") if checkout.is_file() else None
 
 
 @dataclass(frozen=True)
@@ -155,7 +175,7 @@ def model_folder(robot: RobotDescription | None = None, world: World | None = No
 
 def write_model_folder(out: str | Path, robot: RobotDescription | None = None,
                        world: World | None = None) -> list[Path]:
-    """Write ``robot.xml``, ``scene.xml`` and ``README.md`` into the folder ``out``.
+    """Write ``robot.xml``, ``scene.xml``, ``README.md`` and ``LICENSE`` into the folder ``out``.
 
     Raises:
         ParameterError: ``out`` is an existing file.
@@ -167,6 +187,9 @@ def write_model_folder(out: str | Path, robot: RobotDescription | None = None,
     folder = model_folder(robot, world)
     files = [(out / ROBOT_FILE, folder.robot_xml), (out / SCENE_FILE, folder.scene_xml),
              (out / README_FILE, folder.readme)]
+    license_text = package_license()
+    if license_text is not None:
+        files.append((out / LICENSE_FILE, license_text))
     try:
         out.mkdir(parents=True, exist_ok=True)
         for path, text in files:
@@ -300,5 +323,5 @@ source of each number.
 
 ## License
 
-This model is released under the same license as zmpgait.
+This model is released under the Apache License 2.0, as zmpgait is (its `LICENSE`).
 """
