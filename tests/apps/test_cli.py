@@ -220,3 +220,18 @@ def test_main_job_bench_splits_the_wall_time_into_its_phases():
     assert r.total_vs_evaluation == pytest.approx(row["total"] / row["evaluation"])
     assert r.without_video_vs_evaluation == pytest.approx(r.total_vs_evaluation)
     assert "target <= 1.2" in format_main_job(r)
+
+
+@pytest.mark.e2e
+def test_the_evolve_bar_shows_on_a_terminal_only(tmp_path):
+    """Into a pipe (a log file) the bar writes nothing; ZMPGAIT_PROGRESS=1 forces it."""
+    import os
+
+    cmd = [*ZMPGAIT, "evolve", "--generations", "1", "--population", "4", "--force"]
+    env = {k: v for k, v in os.environ.items() if k != "ZMPGAIT_PROGRESS"}
+    quiet = subprocess.run([*cmd, "--out", str(tmp_path / "a")], capture_output=True,
+                           text=True, env=env, check=True)
+    assert "evolving" not in quiet.stderr and "\r" not in quiet.stderr
+    forced = subprocess.run([*cmd, "--out", str(tmp_path / "b")], capture_output=True,
+                            text=True, env={**env, "ZMPGAIT_PROGRESS": "1"}, check=True)
+    assert "evolving" in forced.stderr

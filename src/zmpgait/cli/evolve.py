@@ -120,12 +120,19 @@ def evolve(
 
 
 class _ProgressBar:
-    """tqdm bar over generations: best, median, mean, trials/s; tqdm gives time left."""
+    """tqdm bar over generations: best, median, mean, trials/s; tqdm gives time left.
+    On a terminal only (a log file gets no carriage-return refreshes)."""
 
     def __init__(self, total: int, initial: int, enabled: bool) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, initial=initial, disable=not enabled, unit="gen",
+        from zmpgait.io.progress import enabled as wanted
+
+        # --no-progress hides it; else it shows on a terminal only, unless
+        # ZMPGAIT_PROGRESS says otherwise (as every other bar of the tool)
+        on = wanted()
+        disable = True if not enabled else (None if on is None else not on)
+        self.bar = tqdm(total=total, initial=initial, disable=disable, unit="gen",
                         desc="evolving", dynamic_ncols=True)
 
     def update(self, p) -> None:
