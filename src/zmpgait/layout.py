@@ -166,15 +166,15 @@ def stage_edges(graph: Graph | None = None) -> dict[tuple[int, int], int]:
 
 
 def mermaid(graph: Graph | None = None) -> str:
-    """The stages and the imports between them as a Mermaid flowchart (each
-    arrow: importer --> imported, labelled with the number of imports)."""
+    """The stages and which import which, as a Mermaid flowchart (each arrow:
+    importer --> imported). It changes only when a stage starts or stops
+    importing another, not with every import, so the page stays current."""
     graph = graph or read_graph()
     lines = ["flowchart BT"]
-    for i, (name, _, owns) in enumerate(STAGES):
-        n = sum(1 for m in graph.modules if stage_of(m) == i)
-        lines.append(f'    {name}["{name} ({n} modules)<br/>{owns}"]')
-    for (a, b), n in sorted(stage_edges(graph).items()):
-        lines.append(f"    {STAGES[a][0]} -->|{n}| {STAGES[b][0]}")
+    for name, _, owns in STAGES:
+        lines.append(f'    {name}["{name}<br/>{owns}"]')
+    for a, b in sorted(stage_edges(graph)):
+        lines.append(f"    {STAGES[a][0]} --> {STAGES[b][0]}")
     return "\n".join(lines)
 
 
