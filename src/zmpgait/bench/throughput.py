@@ -155,24 +155,14 @@ def run_bench(duration: float = 10.0, repeats: int = 9, threads: int | None = No
                 mujoco.mj_forward(model, data)
             return time.perf_counter() - t0
 
-        rolled = [0.0]  # the single runner's time in its C rollouts [s]
-        c_rollout = single._rollout
-
-        def timed_rollout(*args: object) -> None:
-            t0 = time.perf_counter()
-            c_rollout(*args)  # type: ignore[arg-type]
-            rolled[0] += time.perf_counter() - t0
-
-        single._rollout = timed_rollout  # type: ignore[method-assign]
-
         def trial() -> float:
-            rolled[0] = 0.0
+            rolled = single.rollout_s
             t0 = time.perf_counter()
             for _ in range(per_round):
                 tr = single.run_one(KinematicTrot(gait, single.robot), cfg)
                 measure(tr, gait.timing.period, mcfg)
             wall = time.perf_counter() - t0
-            runs["python_ms"].append(1e3 * (wall - rolled[0]) / per_round)
+            runs["python_ms"].append(1e3 * (wall - (single.rollout_s - rolled)) / per_round)
             return per_round * steps / wall
 
         def batched() -> float:

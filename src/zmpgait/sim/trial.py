@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -155,6 +156,8 @@ class Simulator:
         self._setup_data = mujoco.MjData(self.model)  # never used by a running rollout
         self._pool = rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
         self.nstate = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self.rollout_s = 0.0
+        """Time spent in rollouts so far [s] (any backend's :meth:`_rollout`)."""
         # Two buffer sets: one chunk is prepared and collected in Python while
         # the other runs in C on a helper thread (the rollout releases the GIL).
         self._buffers: list[tuple[NDArray, NDArray, NDArray] | None] = [None, None]
@@ -182,6 +185,13 @@ class Simulator:
                                state=state[k:k + 1], sensordata=sensordata[k:k + 1])
 
         list(self._each.map(one, range(len(x0))))
+
+    def _timed_rollout(self, *args: Any) -> None:
+        """:meth:`_rollout`, its time added to :attr:`rollout_s` (``zmpgait bench``
+        reads it: a trial's time outside its rollout)."""
+        t0 = time.perf_counter()
+        self._rollout(*args)
+        self.rollout_s += time.perf_counter() - t0
 
     def _buffers_for(self, slot: int, nbatch: int,
                      nstep: int) -> tuple[NDArray, NDArray, NDArray]:
@@ -312,7 +322,8 @@ class Simulator:
             models = self.model if worlds is None else batch_models
             if running is not None:
                 running[0].result()
-            future = self._runner.submit(self._rollout, models, x0, ctrl, state, sensordata)
+            future = self._runner.submit(self._timed_rollout, models, x0, ctrl, state,
+                                         sensordata)
             if running is not None:
                 self._collect(running, cfg, results, post, last_qpos)
             running = (future, batch, state, sensordata)
