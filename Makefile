@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= runs/default
 
-.PHONY: install system-deps evolve evolve-paper paper walk test test-fast test-slow lint bench clean
+.PHONY: install system-deps evolve evolve-paper paper walk test test-fast test-slow lint bench numbers figures docs clean
 
 # Editable install with the test extras, at the versions in constraints.txt (those
 # the documented numbers were measured with); reruns when either file changes.
@@ -67,9 +67,25 @@ test-slow: install
 lint: install
 	$(BIN)/ruff check src tests
 
+# docs/numbers.json, the numbers the README quotes, from make evolve's and make paper's runs.
+numbers: install
+	$(BIN)/python docs/numbers.py
+
+# The figures of the README and docs from the runs that make them (make evolve, make paper,
+# calibrate) and the cheap ones drawn afresh.
+figures: install
+	$(BIN)/zmpgait walk --out runs/walk
+	mkdir -p runs/plan && $(BIN)/zmpgait plan --plot runs/plan/plan-zmp-trot.png
+	$(BIN)/python docs/numbers.py --figures
+
 bench: install
 	$(BIN)/zmpgait bench
 	$(BIN)/zmpgait bench --evolve
 
+# The documentation site (mkdocs.yml): the pages of docs/ and the API reference
+# rendered from the docstrings, into site/ (open site/index.html).
+docs: install
+	$(BIN)/mkdocs build --strict --site-dir site
+
 clean:
-	rm -rf $(VENV) runs build src/*.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) runs build site src/*.egg-info .pytest_cache .ruff_cache

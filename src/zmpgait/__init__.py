@@ -46,7 +46,8 @@ def _follow_parent() -> None:
     A spawned worker imports this package before anything heavy (the parent's
     main module, or the unpickled worker function); if the parent dies while
     the worker is still importing, the worker must not live on, and a Ctrl-C
-    in the terminal is the parent's alone (the worker ignores SIGINT). On Linux the
+    or a hang-up of the terminal is the parent's alone (the worker ignores
+    SIGINT and SIGHUP). On Linux the
     kernel then sends SIGKILL (``prctl(PR_SET_PDEATHSIG)``); a parent already
     gone by now ends the worker at once. :mod:`zmpgait.evolution.evaluate` adds a
     watchdog thread once the worker runs.
@@ -60,7 +61,10 @@ def _follow_parent() -> None:
         return
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    # Ctrl-C and a closed terminal (SIGHUP) are the parent's to handle: it stops the
+    # pool; SIGTERM keeps its default (the pool ends a broken pool's workers with it)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     try:
         import ctypes
 

@@ -33,9 +33,10 @@ def load_gait(path: str | Path) -> GaitParams:
 def save_gait(gait: GaitParams, path: str | Path) -> Path:
     """Write ``gait`` as TOML (readable by :func:`load_gait` and ``--gait``)."""
     from zmpgait.gait.io import dump_gait
+    from zmpgait.io.safefs import write_text
 
     path = Path(path)
-    path.write_text(dump_gait(gait))
+    write_text(path, dump_gait(gait))
     return path
 
 

@@ -21,6 +21,8 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
+from zmpgait.io.safefs import write_text
+
 STAGES: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ("base", ("zmpgait", "zmpgait.errors", "zmpgait.io"),
      "errors every module may raise; TOML, JSON, provenance, progress bars"),
@@ -183,7 +185,7 @@ def write_doc(path: Path) -> None:
     text = path.read_text()
     start = text.index("```mermaid\n") + len("```mermaid\n")
     end = text.index("```", start)
-    path.write_text(text[:start] + mermaid() + "\n" + text[end:])
+    write_text(path, text[:start] + mermaid() + "\n" + text[end:])
 
 
 def main(argv: list[str]) -> int:

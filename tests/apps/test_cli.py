@@ -110,11 +110,11 @@ def test_bench_json_keys():
 def test_model_writes_loadable_mjcf(tmp_path):
     import mujoco
 
-    res = runner.invoke(app, ["model", "--out", str(tmp_path)])
+    res = runner.invoke(app, ["model", "--out", str(tmp_path), "--no-thumbnail"])
     assert res.exit_code == 0
     m = mujoco.MjModel.from_xml_path(str(tmp_path / "scene.xml"))
     assert m.nu == 12
-    assert mujoco.MjModel.from_xml_path(str(tmp_path / "robot.xml")).nu == 12
+    assert mujoco.MjModel.from_xml_path(str(tmp_path / "ers7.xml")).nu == 12
 
 
 def _gl_available() -> bool:
@@ -235,3 +235,19 @@ def test_the_evolve_bar_shows_on_a_terminal_only(tmp_path):
     forced = subprocess.run([*cmd, "--out", str(tmp_path / "b")], capture_output=True,
                             text=True, env={**env, "ZMPGAIT_PROGRESS": "1"}, check=True)
     assert "evolving" in forced.stderr
+
+
+def test_a_file_system_error_is_one_line_naming_the_file_and_the_errno(capsys):
+    """ENOSPC (or any OSError) out of a command: one line with the file and the errno's name."""
+    import errno
+
+    import typer
+
+    from zmpgait.cli.app import user_errors
+
+    with pytest.raises(typer.Exit) as exit_info, user_errors():
+        raise OSError(errno.ENOSPC, "No space left on device", "runs/a/checkpoint.json")
+    assert exit_info.value.exit_code == 2
+    err = capsys.readouterr().err
+    assert err == ("zmpgait: error: runs/a/checkpoint.json: No space left on device "
+                   "(ENOSPC)\n")

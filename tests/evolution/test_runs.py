@@ -11,8 +11,12 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+from tests.base.test_readers import JSONISH
 from tests.evolution.test_evolve import SMALL
+from zmpgait.errors import ZmpgaitError
 from zmpgait.evolution.config import load_config
 from zmpgait.evolution.run import Evolution, RunFolderError, RunLock
 
@@ -374,3 +378,182 @@ def test_an_output_that_is_not_a_file_stops_the_resume_before_it_starts(tmp_path
     with pytest.raises(RunFolderError, match=r"learning_curve\.png is not a regular file"):
         Evolution.resume(run)
     assert _snapshot(run) == before
+
+
+# -- the readers of a run folder: zmpgait runs, the lock, checkpoints, logs ------------
+
+def _fake_run(d: Path, gens: bytes = b'{"generation": 1, "best": 5.0}\n') -> Path:
+    """A stopped run folder as ``zmpgait runs`` reads it (no evolution behind it)."""
+    d.mkdir(parents=True)
+    (d / "config.toml").write_text('[run]\ngenome = "zmp"\nseed = 1\n[ga]\npopulation = 8\n'
+                                   "generations = 4\n")
+    (d / "individuals.jsonl").write_text("")
+    (d / "generations.jsonl").write_bytes(gens)
+    return d
+
+
+def test_one_unreadable_run_folder_does_not_hide_the_others(tmp_path):
+    from typer.testing import CliRunner
+
+    from tests.base.test_readers import within
+    from zmpgait.cli import app
+    from zmpgait.evolution.runs import find_runs
+
+    _fake_run(tmp_path / "a-ok")
+    bad = {"b-array": (b'{"generation": 0}\n[1, 2]\n',
+                       "generations.jsonl line 2 holds an array, not a JSON object"),
+           "c-null": (b"null\n", "generations.jsonl line 1 holds null"),
+           "d-string": (b'"x"\n{"generation": 1}\n', "line 1 holds a string")}
+    for name, (data, _) in bad.items():
+        _fake_run(tmp_path / name, data)
+    fifo = _fake_run(tmp_path / "e-fifo")
+    os.mkfifo(fifo / "summary.json")
+    bad["e-fifo"] = (None, "summary.json is not a regular file (a FIFO)")
+    odd = _fake_run(tmp_path / "f-odd", b'{"generation": "x", "best": "high"}\n')
+    (odd / "config.toml").write_text('run = 5\n[ga]\npopulation = "many"\n')
+    found = within(lambda: find_runs(tmp_path), fifo / "summary.json")
+    assert [r.path.name for r in found] == ["a-ok", *bad, "f-odd"]
+    assert [r.status for r in found] == ["stopped", *["unreadable"] * len(bad), "stopped"]
+    for r, (_, words) in zip(found[1:], bad.values(), strict=False):
+        assert words in r.error and "\n" not in r.error, r.error
+    res = CliRunner().invoke(app, ["runs", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    assert len(lines) == 1 + len(found)
+    assert "1/4" in lines[1] and "stopped: resume it" in lines[1]
+    assert "unreadable:" in lines[2] and "line 2 holds an array" in lines[2]
+    assert " many " in lines[-1] and " high " in lines[-1]  # wrong kinds shown as written
+    listed = json.loads(CliRunner().invoke(app, ["runs", str(tmp_path), "--json"]).output)
+    assert [r["status"] for r in listed["runs"]] == [r.status for r in found]
+
+
+def test_a_run_folder_is_running_while_a_live_process_holds_its_lock(tmp_path):
+    from zmpgait.evolution.runs import format_runs, read_run
+
+    run = _fake_run(tmp_path / "r")
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from pathlib import Path; from zmpgait.evolution."
+         "runfolder import RunLock; lock = RunLock(Path(sys.argv[1])); print('held', "
+         "flush=True); sys.stdin.read()", str(run)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        info = read_run(run)
+        assert info.status == "running" and info.lock_holder == str(holder.pid)
+        assert f"running (process {holder.pid})" in format_runs([info], tmp_path)
+    finally:
+        holder.kill()
+        holder.wait()
+    # the killed process's PID is still in .lock, but nobody holds the lock
+    assert (run / ".lock").read_text().strip() == str(holder.pid)
+    assert read_run(run).status == "stopped" and read_run(run).lock_holder is None
+    # a live process's PID in .lock without the lock (a PID reused) is no run either
+    (run / ".lock").write_text(f"{os.getpid()}\n")
+    assert read_run(run).status == "stopped"
+    (run / ".lock").unlink()
+    os.mkfifo(run / ".lock")
+    assert read_run(run).status == "stopped"
+
+
+def test_a_live_evolution_is_listed_as_running(tmp_path):
+    """The lock as a real run holds it (the other tests of this file kill such runs)."""
+    from zmpgait.evolution.runs import lock_holder, read_run
+
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(LONG)
+    run = tmp_path / "run"
+    proc = _start(cfg, run)
+    try:
+        assert _wait(lambda: lock_holder(run) == str(proc.pid)
+                     and (run / "generations.jsonl").exists())
+        info = read_run(run)
+        assert info.status == "running" and info.lock_holder == str(proc.pid)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert read_run(run).status == "stopped"
+
+
+def test_log_records_of_any_shape_are_counted_or_refused_on_one_line(tmp_path):
+    from zmpgait.evolution.runfolder import _count_invalid
+
+    log = tmp_path / "individuals.jsonl"
+    log.write_text("\n".join(json.dumps(r) for r in (
+        {"valid": False, "reason": "fell at 1.2 s"}, {"valid": False, "reason": None},
+        {"valid": False}, {"valid": True, "reason": None}, {"reason": "fell"},
+        {"valid": 0, "reason": 7}, {"valid": False, "reason": ["infeasible"]})) + "\n")
+    assert _count_invalid(log) == {"fell": 1, "other": 3}
+    log.write_text('{"valid": false, "reason": "fell"}\n[1]\n')
+    with pytest.raises(RunFolderError, match=r"individuals\.jsonl line 2 holds an array"):
+        _count_invalid(log)
+
+
+def _pad(line: str, rec: dict) -> str:
+    new = json.dumps(rec)
+    assert len(new) <= len(line)
+    return new + " " * (len(line) - len(new))
+
+
+def test_a_version_1_checkpoint_with_null_or_missing_reasons_resumes_to_the_end(tmp_path,
+                                                                               finished):
+    """Such a checkpoint does not vouch for its logs: the end of the run reads
+    records of any shape (the summary is gone, so the resume writes it again;
+    without the stability check, which a version-1 checkpoint's run need not redo)."""
+    src, _ = finished
+    run = tmp_path / "run"
+    shutil.copytree(src, run)
+    (run / "summary.json").unlink()
+    c = run / "config.toml"
+    c.write_text(c.read_text().replace("check = true", "check = false"))
+    ck = json.loads((run / "checkpoint.json").read_text())
+    for key in ("individuals_sha256", "generations_sha256", "config_toml"):
+        del ck[key]
+    ck["version"] = 1
+    (run / "checkpoint.json").write_text(json.dumps(ck))
+    log = run / "individuals.jsonl"
+    lines = log.read_text().split("\n")
+    a, b = json.loads(lines[1]), json.loads(lines[2])
+    a.update(valid=False, reason=None, genes={})
+    b.update(valid=False, genes={})
+    del b["reason"]
+    lines[1], lines[2] = _pad(lines[1], a), _pad(lines[2], b)
+    log.write_text("\n".join(lines))
+    before = json.loads((src / "summary.json").read_text())["invalid_trials"]
+    Evolution.resume(run, evaluator="serial").run()
+    after = json.loads((run / "summary.json").read_text())["invalid_trials"]
+    assert after == {**before, "other": before.get("other", 0) + 2}
+
+
+@st.composite
+def _checkpoint_edit(draw, state: dict) -> bytes:
+    """The bytes of ``state`` with one field (top level or the GA's) replaced by
+    any JSON value or removed, or any byte string."""
+    if draw(st.booleans()):
+        return draw(st.binary(max_size=200))
+    state = json.loads(json.dumps(state))
+    node = state["ga"] if draw(st.booleans()) else state
+    key = draw(st.sampled_from(sorted(node)))
+    if draw(st.booleans()):
+        del node[key]
+    else:
+        node[key] = draw(JSONISH)
+    return json.dumps(state).encode()
+
+
+@settings(max_examples=30, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_any_bytes_as_a_checkpoint_are_refused_on_one_line_or_resumed(tmp_path, finished,
+                                                                      data):
+    src, _ = finished
+    state = json.loads((src / "checkpoint.json").read_text())
+    run = tmp_path / "run"
+    shutil.rmtree(run, ignore_errors=True)
+    shutil.copytree(src, run)
+    (run / "checkpoint.json").write_bytes(data.draw(_checkpoint_edit(state)))
+    try:
+        ev = Evolution.resume(run)
+    except ZmpgaitError as exc:
+        assert "\n" not in str(exc) and "checkpoint.json" in str(exc), str(exc)
+    else:
+        ev.lock.release()

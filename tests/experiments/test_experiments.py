@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tests.measure.test_metrics import synthetic
+from tests.outputs.html_check import defects
 from zmpgait.evolution.config import EvolveConfig
 from zmpgait.experiments.learning import LearningConfig, run_learning
 from zmpgait.experiments.psd import PsdConfig, accel_psd, band_power, run_psd
@@ -144,7 +145,10 @@ def test_paper_pipeline_at_smoke_scale_reports_every_claim(tmp_path):
                     "Start transient", "Acceleration spectra", "Uneven ground", "Top speed"):
         assert heading in text, heading
     assert "53.3 %" in text and "455" in text  # the paper's numbers beside ours
-    assert "```json" in text  # configs and seeds
+    assert "configuration:" in text and '"seeds"' in text  # configs and seeds
+    assert text.count("(smoke run, not a result)") == 4  # beside every verdict
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert 'class="banner">Smoke run' in page and defects(page) == []
     claims = json.loads((tmp_path / "report" / "verdicts.json").read_text())["claims"]
     assert [c["claim"].split(":")[0] for c in claims] == ["Fig. 4", "Fig. 5", "Table 1",
                                                           "Top stable speed 455 mm/s"]
@@ -156,8 +160,11 @@ def test_paper_pipeline_at_smoke_scale_reports_every_claim(tmp_path):
     for line in text.splitlines():
         if line.startswith("!["):
             assert (tmp_path / "report" / line.split("(")[1].rstrip(")")).exists()
-    with pytest.raises(ValueError, match="holds no experiment data"):
-        build_report([tmp_path], tmp_path / "r2")
+    with pytest.raises(ValueError, match="is not a run: no experiment data"):
+        build_report([tmp_path / "report"], tmp_path / "r2")
+    # the paper folder stands for its experiments, and says it is a smoke run
+    _, again = build_report([tmp_path], tmp_path / "r2", videos=False)
+    assert 'class="banner">Smoke run' in again.read_text()
 
 
 @pytest.mark.slow

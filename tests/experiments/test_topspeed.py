@@ -109,7 +109,7 @@ def test_unreadable_calibration_files(tmp_path):
     (tmp_path / "x.json").write_text("{not json")
     (tmp_path / "y.json").write_text('{"walks": []}')
     for name, message in (("x.json", "is not JSON"), ("y.json", "no 'constants' object"),
-                          ("z.json", "cannot read it")):
+                          ("z.json", "does not exist")):
         r = runner.invoke(app, ["experiment", "topspeed", "--band-only", "--out",
                                 str(tmp_path / "t"), "--calibration", str(tmp_path / name)])
         assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output

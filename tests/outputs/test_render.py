@@ -186,3 +186,72 @@ def test_video_job_can_be_cancelled(tmp_path, sticks_scene):
     with pytest.raises(v.VideoError, match="cancelled"):
         job.wait(timeout=60)
     assert list(tmp_path.iterdir()) == []  # neither the video nor its partial file
+
+
+# -- the soft shadows (no GL) ---------------------------------------------------
+
+def test_soft_shadows_follow_each_shapes_footprint():
+    """A level box 200 x 40 mm turned 30 deg about z, its centre 50 mm up: a shadow
+    centred under it, semi-axes its half sizes times the fade (1 - 0.05 / 0.25), the
+    long one along the box; hidden (group 3) shapes cast none."""
+    import mujoco
+
+    from zmpgait.outputs.render.look import SOFT_FADE, SoftShadows
+
+    m = mujoco.MjModel.from_xml_string("""<mujoco><worldbody>
+      <body pos="0.3 -0.1 0.05" euler="0 0 30"><freejoint name="root"/>
+        <geom type="box" size="0.1 0.02 0.03"/>
+        <geom type="sphere" size="0.05" group="3"/></body></worldbody></mujoco>""")
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    soft = SoftShadows(m)
+    assert list(soft.geoms) == [0]
+    centre, semi, axes = soft.ellipses(d)
+    np.testing.assert_allclose(centre[0], [0.3, -0.1], atol=1e-12)
+    np.testing.assert_allclose(semi[0], np.array([0.02, 0.1]) * (1 - 0.05 / SOFT_FADE))
+    long_axis = axes[0][:, 1]
+    assert abs(abs(long_axis @ [np.cos(np.pi / 6), np.sin(np.pi / 6)]) - 1) < 1e-9
+    assert np.linalg.det(axes[0]) > 0  # a rotation: the ellipse is not drawn mirrored
+    scene = mujoco.MjvScene(m, maxgeom=10)
+    soft(d, scene)
+    assert scene.ngeom == 1
+    np.testing.assert_allclose(scene.geoms[0].size, [*semi[0], 1e-4], rtol=1e-6)
+
+
+@needs_gl
+def test_sun_shadow_map_leaves_the_carpet_without_acne(tmp_path):
+    """A top view of the robot on a 512-texel shadow map (the videos' and the
+    Gymnasium frames' settings): no isolated dark pixel on the carpet; the
+    same frame with a 50 m far plane (the shadow map's depth range) speckles."""
+    code = (
+        "import sys, numpy as np, mujoco\n"
+        "from zmpgait.outputs.render import look\n"
+        "from zmpgait.sim.world import scene_xml\n"
+        "def frame(zfar):\n"
+        "    look.ZFAR = zfar; m = mujoco.MjModel.from_xml_string(scene_xml())\n"
+        "    look.tune(m, 400, 400, 'map'); d = mujoco.MjData(m); d.qpos[2] = 0.16\n"
+        "    mujoco.mj_forward(m, d); look.SunFollower(m)(d)\n"
+        "    c = mujoco.MjvCamera(); c.lookat[:] = [0, 0, 0]; c.distance = 1.6\n"
+        "    c.elevation, c.azimuth = -90, 90\n"
+        "    with mujoco.Renderer(m, 400, 400) as r:\n"
+        "        r.update_scene(d, camera=c); return r.render()\n"
+        "np.save(sys.argv[1], np.stack([frame(look.ZFAR), frame(50.0)]))\n")
+    out = tmp_path / "frames.npy"
+    for backend in v.BACKENDS:
+        env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+        if subprocess.run([sys.executable, "-c", code, str(out)], env=env,
+                          capture_output=True, timeout=120).returncode == 0:
+            break
+    else:
+        pytest.skip("no GL backend renders here")
+    tuned, near = np.load(out)
+
+    def speckles(img):  # darker by > 10 than all 8 neighbours, which agree within 10
+        g = img.astype(float).mean(axis=2)
+        nbs = np.stack([g[1 + dy:g.shape[0] - 1 + dy, 1 + dx:g.shape[1] - 1 + dx]
+                        for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx])
+        lo, hi = nbs.min(axis=0), nbs.max(axis=0)
+        return int(((lo - g[1:-1, 1:-1] > 10) & (hi - lo < 10)).sum())
+
+    assert speckles(tuned) == 0
+    assert speckles(near) > 50

@@ -17,6 +17,13 @@ from zmpgait.sim.world import build_model
 runner = CliRunner()
 
 
+def _gl_available() -> bool:
+    import subprocess
+
+    out = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True).stdout
+    return "libEGL.so" in out or "libOSMesa" in out
+
+
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
     out = tmp_path_factory.mktemp("model")
@@ -31,20 +38,37 @@ def scene():
 
 
 def test_folder_is_menagerie_style(folder):
-    assert sorted(p.name for p in folder.iterdir()) == ["LICENSE", "README.md", "robot.xml",
-                                                      "scene.xml"]
+    thumb = ["ers7.png"] if _gl_available() else []  # rendered offscreen
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        ["CHANGELOG.md", "LICENSE", "README.md", "assets", "ers7.xml", "scene.xml", *thumb])
     text = (folder / "scene.xml").read_text()
-    assert '<include file="robot.xml"' in text
+    assert '<include file="ers7.xml"' in text
     assert "<body" not in text and "<actuator" not in text  # the world only
-    robot = (folder / "robot.xml").read_text()
+    robot = (folder / "ers7.xml").read_text()
+    # the meshes are files (Menagerie's assets/), one per <mesh>, none inline
+    meshes = sorted(p.name for p in (folder / "assets").iterdir())
+    assert meshes and all(n.endswith(".obj") for n in meshes)
+    assert robot.count("<mesh ") == len(meshes) and 'meshdir="assets"' in robot
+    assert "vertex=" not in robot
+    if thumb:  # a square PNG: the robot, framed, on white
+        import imageio.v2 as imageio
+
+        png = imageio.imread(folder / "ers7.png")[..., :3].astype(int)
+        assert png.shape[0] == png.shape[1] >= 256
+        robot_px = np.argwhere((png < 250).any(axis=2))
+        assert (png[:4] == 255).all() and (png[-4:] == 255).all()  # white margins
+        span = np.ptp(robot_px, axis=0) / png.shape[0]
+        assert span.max() > 0.65  # the robot fills most of the frame
+        assert (png.min(axis=2) < 80).mean() > 0.005  # dark visor and paw pads
     assert "floor" not in robot and "<light" not in robot and "<visual" not in robot
     readme = (folder / "README.md").read_text()
     assert (folder / "LICENSE").read_text().startswith(
         (Path(__file__).resolve().parents[2] / "LICENSE").read_text())
     for needle in ("python -m mujoco.viewer --mjcf=scene.xml", "Apache License 2.0",
-                   "| `rh_j3` |", "N·m/rad", "home"):
+                   "| `rh_j3` |", "N·m/rad", "home", 'src="ers7.png"'):
         assert needle in readme
-    alone = mujoco.MjModel.from_xml_path(str(folder / "robot.xml"))
+    assert "`ers7.xml`" in (folder / "CHANGELOG.md").read_text()
+    alone = mujoco.MjModel.from_xml_path(str(folder / "ers7.xml"))
     assert alone.nu == 12 and alone.nq == 19 and alone.key("home").id == 0
 
 
@@ -54,10 +78,12 @@ def test_scene_compiles_to_the_simulation_model(folder, scene):
         assert getattr(m, k) == getattr(scene, k), k
     np.testing.assert_array_equal(m.body_mass, scene.body_mass)
     np.testing.assert_array_equal(m.actuator_gainprm, scene.actuator_gainprm)
-    # every numeric array but the keyframe's and the name tables'
+    # every numeric array but the keyframe's, the name tables' and the mesh file
+    # paths' (files in the folder, inline in the simulation): the meshes' vertices,
+    # faces and normals are the same to the bit
     for k in dir(scene):
         v = getattr(scene, k)
-        if k.startswith(("_", "key_", "name")) or not isinstance(v, np.ndarray):
+        if k.startswith(("_", "key_", "name", "mesh_pathadr")) or not isinstance(v, np.ndarray):
             continue
         np.testing.assert_array_equal(getattr(m, k), v, err_msg=k)
     for obj, n in ((mujoco.mjtObj.mjOBJ_GEOM, m.ngeom), (mujoco.mjtObj.mjOBJ_BODY, m.nbody),
@@ -239,3 +265,76 @@ def test_check_display_probes_glfw(monkeypatch):
     monkeypatch.setattr(glfw, "init", fails)
     with pytest.raises(ViewerError, match=r"display ':7' \(X11: Failed to open display :7\)"):
         check_display({"DISPLAY": ":7"}, platform="linux")
+
+
+class FakeHandle:
+    """What ``mujoco.viewer.launch_passive`` returns, headless: a camera, a lock,
+    sync, and a window closed after the replay's frames."""
+
+    def __init__(self):
+        self.cam, self.synced = mujoco.MjvCamera(), 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    @contextlib.contextmanager
+    def lock(self):
+        yield
+
+    def sync(self):
+        self.synced += 1
+
+    def is_running(self):
+        return self.synced < 5
+
+
+def test_view_opens_with_both_panels_closed_and_the_robot_framed(monkeypatch):
+    import mujoco.viewer
+
+    from zmpgait.outputs import view as v
+    from zmpgait.outputs.render import look
+
+    opened = {}
+
+    def launch_passive(model, data, **kwargs):
+        opened.update(kwargs, model=model, data=data, handle=FakeHandle())
+        return opened["handle"]
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", launch_passive)
+    monkeypatch.setattr(v, "check_display", lambda: None)
+    model = build_model()
+    qpos, _ = export.standing_pose()
+    t = 0.008 * np.arange(5)
+    assert v.view(t, np.tile(qpos, (5, 1)), model=model) == 5
+    assert opened["show_left_ui"] is False and opened["show_right_ui"] is False
+    cam = opened["handle"].cam
+    assert cam.type == mujoco.mjtCamera.mjCAMERA_TRACKING
+    assert cam.trackbodyid == model.body("trunk").id
+    # the framing: every corner of the robot's drawn shapes inside a 4:3 window
+    # (MuJoCo's 45 deg vertical field of view), the robot over a third of its height
+    d = mujoco.MjData(model)
+    d.qpos[:] = qpos
+    mujoco.mj_forward(model, d)
+    shown = np.flatnonzero((model.geom_group < 3) & (model.geom_bodyid > 0))
+    box = model.geom_aabb[shown]
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    corners = (d.geom_xpos[shown][:, None] + np.einsum(
+        "nij,nkj->nki", d.geom_xmat[shown].reshape(-1, 3, 3),
+        box[:, None, :3] + signs * box[:, None, 3:])).reshape(-1, 3)
+    az, el = np.radians(cam.azimuth), np.radians(cam.elevation)
+    fwd = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    right = np.cross(fwd, [0, 0, 1]) / np.linalg.norm(np.cross(fwd, [0, 0, 1]))
+    up = np.cross(right, fwd)
+    rel = corners - (cam.lookat - cam.distance * fwd)
+    tan = np.tan(np.radians(model.vis.global_.fovy) / 2)
+    x, y = rel @ right / (rel @ fwd) / tan, rel @ up / (rel @ fwd) / tan
+    assert np.abs(y).max() < 1 and np.abs(x).max() < 4 / 3
+    assert np.ptp(y) > 2 / 3
+    # the videos' render settings, and the sun over the robot at the last frame
+    assert model.vis.map.zfar * model.stat.extent == pytest.approx(look.ZFAR)
+    sun = model.light("sun").id
+    com = opened["data"].subtree_com[model.body("trunk").id]
+    assert np.linalg.norm(opened["data"].light_xpos[sun] - com) == pytest.approx(look.SUN_DISTANCE)

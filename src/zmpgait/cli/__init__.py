@@ -38,22 +38,31 @@ def _given_value(param, argv: list[str]) -> str | None:
 
 def main() -> int:
     """Console-script entry point: argument errors on one line, exit status 2;
-    Ctrl-C exits 130 with one line.
+    Ctrl-C, SIGTERM and SIGHUP stop a command cleanly with one line and exit
+    status 128 + the signal's number (130, 143, 129; :mod:`zmpgait.io.signals`).
 
     The command-line library's own errors (Click's, vendored by newer Typer)
     are recognised by what they offer (``format_message`` and ``exit_code``),
     not by their module, which differs between Typer versions.
     """
+    from zmpgait.io import signals
+
+    def stopped(exc: BaseException | None) -> int:
+        if not signals.announced():  # a command may have said more (evolve: how to resume)
+            typer.echo(f"zmpgait: {signals.stopped_words(exc)}", err=True)
+        return signals.exit_status(exc)
+
+    signals.install()
     try:
         rc = app(prog_name="zmpgait", standalone_mode=False)
-    except KeyboardInterrupt:
-        typer.echo("zmpgait: interrupted", err=True)
-        return 130
+    except KeyboardInterrupt as exc:
+        signals.done()
+        return stopped(exc)
     except Exception as exc:
+        signals.done()
         kind = type(exc).__name__
-        if kind == "Abort":
-            typer.echo("zmpgait: interrupted", err=True)
-            return 130
+        if kind == "Abort":  # the command-line library's Ctrl-C (or stop signal)
+            return stopped(exc)
         if not (hasattr(exc, "format_message") and hasattr(exc, "exit_code")):
             raise
         if kind == "NoArgsIsHelpError":  # a bare command group: its help
@@ -67,5 +76,8 @@ def main() -> int:
         hint = f" (see {ctx.command_path} --help)" if ctx is not None else ""
         typer.echo(f"zmpgait: error: {message}{hint}", err=True)
         return int(exc.exit_code)
+    signals.done()
+    if rc == 130 and signals.stop_signal() is not None:  # Typer's exit for a KeyboardInterrupt
+        return stopped(None)
     return rc if isinstance(rc, int) else 0
 

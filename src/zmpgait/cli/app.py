@@ -62,8 +62,13 @@ def user_errors() -> Iterator[None]:
     and exit 2; any other exception is a bug and keeps its traceback."""
     try:
         yield
-    except (ZmpgaitError, OSError) as exc:
+    except ZmpgaitError as exc:
         typer.echo(f"zmpgait: error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    except OSError as exc:  # the file it was about, and the errno's name (ENOSPC, ...)
+        from zmpgait.io.readers import os_error_text
+
+        typer.echo(f"zmpgait: error: {os_error_text(exc)}", err=True)
         raise typer.Exit(2) from None
 
 

@@ -97,12 +97,16 @@ def evolve(
         try:
             summary = evo.run(progress=bar.update,
                               on_best=start_video if video is not None else None)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP (zmpgait.io.signals)
+            from zmpgait.io import signals
+
+            for job, _ in jobs:  # a video of the best gait stops with the run
+                job.cancel()
             bar.close()
-            typer.echo(f"\ninterrupted after generation {evo.ga.generation}: {evo.out} keeps "
-                       f"every completed generation; continue with: zmpgait evolve --resume "
-                       f"{evo.out}", err=True)
-            raise typer.Exit(130) from None
+            signals.announce(f"\n{signals.stopped_words(exc)} after generation "
+                             f"{evo.ga.generation}: {evo.out} keeps every completed "
+                             f"generation; continue with: zmpgait evolve --resume {evo.out}")
+            raise typer.Exit(signals.exit_status(exc)) from None
         bar.close()
         for job, started_s in jobs:  # the video's time: its trial, then what is left to wait
             t_wait = time.perf_counter()

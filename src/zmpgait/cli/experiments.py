@@ -453,13 +453,16 @@ def paper(
 
 @app.command()
 def report(
-    run_dirs: Annotated[list[Path], typer.Argument(help="experiment folders")],
-    out: Annotated[Path, typer.Option(help="report folder")] = Path("runs/report"),
+    run_dirs: Annotated[list[Path], typer.Argument(
+        help="an evolve run folder, a walk folder (walk --out), a paper folder or "
+             "experiment folders")],
+    out: Annotated[Path | None, typer.Option(
+        help="report folder (default: RUN/report for one folder, else runs/report)")] = None,
     videos: Annotated[bool, typer.Option(help="render the best gaits' videos")] = True,
 ) -> None:
-    """One HTML page (and Markdown) with every experiment's figures and tables."""
+    """One self-contained HTML page (and Markdown) of a run or of experiments."""
     from zmpgait.outputs.report import build_report
 
     with user_errors():
-        md, page = build_report(run_dirs, out, videos=videos)
+        md, page = build_report(run_dirs, out, videos=videos, log=typer.echo)
     typer.echo(f"wrote {md} and {page}")

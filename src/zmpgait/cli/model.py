@@ -17,18 +17,27 @@ from zmpgait.errors import ParameterError
 @app.command()
 def model(
     out: Annotated[Path, typer.Option(
-        help="folder for robot.xml, scene.xml, README.md and LICENSE")] = Path("model"),
+        help="folder for ers7.xml, scene.xml, assets/, ers7.png, README.md, CHANGELOG.md "
+             "and LICENSE")] = Path("model"),
+    thumbnail: Annotated[bool, typer.Option(
+        help="render the thumbnail ers7.png (needs offscreen OpenGL)")] = True,
 ) -> None:
     """Write the model folder, laid out as in MuJoCo Menagerie.
 
-    robot.xml (the robot alone, with the standing keyframe "home"), scene.xml
-    (includes robot.xml, adds the carpet, light and sky) and README.md. View
-    it with: python -m mujoco.viewer --mjcf=OUT/scene.xml
+    ers7.xml (the robot alone, with the standing keyframe "home"), scene.xml
+    (includes ers7.xml, adds the carpet, light and sky), assets/ (the visual
+    meshes), ers7.png (a thumbnail), README.md and CHANGELOG.md. View it with:
+    python -m mujoco.viewer --mjcf=OUT/scene.xml
     """
+    import warnings
+
     from zmpgait.outputs.export import write_model_folder
 
-    with user_errors():
-        files = write_model_folder(out)
+    with user_errors(), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        files = write_model_folder(out, thumbnail=thumbnail)
+    for w in caught:  # the thumbnail could not be rendered: the rest is written
+        typer.echo(f"zmpgait: warning: {w.message}", err=True)
     typer.echo("wrote " + ", ".join(str(f) for f in files))
 
 
@@ -62,7 +71,7 @@ def view(
             from zmpgait.sim.world import build_model
 
             t, qpos = v.load_trace(trace)
-            v.check_replay(build_model(), t, qpos)
+            v.check_replay(build_model(), t, qpos, source=trace)
             v.check_display()
         else:
             from zmpgait.experiments.walk import resolve_gait, run_walk

@@ -21,6 +21,7 @@ refused with a message naming ``table.key``.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -102,6 +103,12 @@ class RunConfig:
                 raise ParameterError(f"run.{name} = {v!r} must be a string")
             if "\0" in v or len(v) > 4096:
                 raise ParameterError(f"run.{name} = {v[:40]!r}...: not a usable name or path")
+        if self.preset:
+            from zmpgait.gait.presets import PRESETS, preset_names
+
+            if self.preset not in PRESETS and self.preset not in preset_names():
+                raise ParameterError(f"run.preset = {self.preset!r} is unknown; allowed: "
+                                     + ", ".join(preset_names()))
         self._check_address()
         free = tuple(self.free)
         if not all(isinstance(g, str) for g in free):
@@ -227,12 +234,55 @@ _OPTIONAL_TABLES = {"randomize": RandomizationConfig}
 """Tables whose absence means the feature is off (the field is None)."""
 
 
-def _check_type(table: str, key: str, default: Any, v: Any) -> None:
+_PROBES: dict[type, tuple[Any, ...]] = {
+    int: (-(2**62), 2**62), float: (-1e299, 1e299, -math.inf), str: ("\x01?",),
+    tuple: ([1],)}
+"""Values of each kind far outside any field's range or choices: a field's own
+check refuses them in the words that say what it allows (:func:`allowed`)."""
+_LEADS = ("is unknown; allowed:", "is out of bounds; allowed", "is outside", "must be",
+          "allowed:", "allowed")
+
+
+def allowed(table: str, cls: type, key: str) -> str | None:
+    """What field ``table.key`` of config class ``cls`` allows, in the words of
+    its own check (``an integer in [2, 10000]``, ``[0.1, 600.0]``, ``none,
+    best, all``), found by building ``cls`` with values of the field's kind
+    far outside any range (:data:`_PROBES`); None where it refuses none of them.
+    """
+    f = next(f for f in dataclasses.fields(cls) if f.name == key)
+    default = (f.default if f.default is not dataclasses.MISSING
+               else f.default_factory() if f.default_factory is not dataclasses.MISSING
+               else None)
+    kind = bool if isinstance(default, bool) else type(default)
+    for probe in _PROBES.get(kind, ()):
+        try:
+            cls(**{key: probe})
+        except (ParameterError, ValueError, TypeError) as exc:
+            msg = " ".join(str(exc).split())
+        else:
+            continue
+        for shown in (repr(probe), str(probe)):
+            mark = f"{table}.{key} = {shown}"
+            if mark in msg:
+                tail = msg.split(mark, 1)[1].lstrip(" :;,")
+                break
+        else:
+            continue
+        for lead in _LEADS:
+            if tail.startswith(lead):
+                tail = tail[len(lead):].lstrip(" :")
+                break
+        if tail.startswith("not a "):  # "not a Ray address (...)": the form it needs
+            tail = tail[len("not "):]
+        return f"in {tail}" if tail.startswith(("[", "(")) else tail
+    return None
+
+
+def _check_type(table: str, key: str, default: Any, v: Any, cls: type | None = None) -> None:
     """``v`` must be of the kind of the field's default: a number (not a boolean,
     not NaN) for a number, an integer for an integer, a string, a boolean, or a
-    list of strings for a tuple."""
-    import math
-
+    list of strings for a tuple. The refusal names the field, the value and what
+    the field allows (:func:`allowed`: its range or its choices)."""
     shown = repr(v) if len(repr(v)) < 60 else f"{repr(v)[:30]}..."
     where = f"{table}.{key} = {shown}"
     if isinstance(default, bool):
@@ -253,8 +303,18 @@ def _check_type(table: str, key: str, default: Any, v: Any) -> None:
         kind = "a list"
     else:
         return
-    if not ok:
+    if ok:
+        return
+    what = allowed(table, cls, key) if cls is not None else None
+    if what is None:
         raise ParameterError(f"{where}: must be {kind}")
+    if what.startswith(("in [", "in (")):
+        raise ParameterError(f"{where}: must be {kind} {what}")
+    if what.startswith(kind):
+        raise ParameterError(f"{where}: must be {what}")
+    if what.startswith(("a ", "an ")):  # a form, not a list of choices
+        raise ParameterError(f"{where}: must be {kind}, {what}")
+    raise ParameterError(f"{where}: must be {kind}; allowed: {what}")
 
 
 def _build(table: str, cls: type, values: Any) -> Any:
@@ -268,7 +328,7 @@ def _build(table: str, cls: type, values: Any) -> Any:
         default = (f.default if f.default is not dataclasses.MISSING
                    else f.default_factory() if f.default_factory is not dataclasses.MISSING
                    else None)
-        _check_type(table, key, default, v)
+        _check_type(table, key, default, v, cls)
     try:
         return cls(**values)
     except (TypeError, ValueError) as exc:

@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from zmpgait.io.safefs import save_figure
+
 
 def plot_learning_curve(rows: list[dict], summary: dict, path: str | Path) -> Path:
     """Fig. 4 of the paper from a run's generation log.
@@ -44,7 +46,7 @@ def plot_learning_curve(rows: list[dict], summary: dict, path: str | Path) -> Pa
     genome = summary.get("genome", "")
     trials = rows[-1]["trials"] if rows else 0
     ax.set_title(f"learning curve: {genome} genome, {trials} trials")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -74,6 +76,6 @@ def plot_learning_curves(data_path: str | Path, path: str | Path) -> Path:
     ax.set_ylabel("fitness  v − δ − σ − μ")
     ax.set_title(f"learning curves, population {data['population']}, shaded: range over seeds")
     ax.legend(loc="lower right", fontsize=8)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)

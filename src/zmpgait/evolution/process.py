@@ -38,7 +38,7 @@ _WORKER: dict[str, object] = {}
 def _die_with_parent(parent: int) -> None:
     """Make this worker end when ``parent`` does.
 
-    The kernel's part (``PR_SET_PDEATHSIG``) and SIGINT's being ignored were
+    The kernel's part (``PR_SET_PDEATHSIG``) and SIGINT's and SIGHUP's being ignored were
     set on the worker's first import of zmpgait (:mod:`zmpgait`); here, as the
     portable fallback, a watchdog thread polls the parent's PID every 0.2 s,
     and a parent already gone ends the worker at once.
@@ -93,13 +93,16 @@ class ProcessEvaluator:
 
     def _new_pool(self) -> ProcessPoolExecutor:
         from zmpgait import PARENT_ENV
+        from zmpgait.io.signals import hangup_blocked
 
         os.environ[PARENT_ENV] = str(os.getpid())  # the workers inherit it (zmpgait/__init__)
-        pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_worker_init,
-                                   initargs=(os.getpid(), self.trial, self.metrics, self.rand))
-        for _ in range(self.workers):  # start them now: they import while the GA draws
-            pool.submit(os.getpid)
+        with hangup_blocked():  # a closed terminal stops the parent, which stops the pool
+            pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                       initializer=_worker_init,
+                                       initargs=(os.getpid(), self.trial, self.metrics,
+                                                 self.rand))
+            for _ in range(self.workers):  # start them now: they import while the GA draws
+                pool.submit(os.getpid)
         return pool
 
     def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:

@@ -102,6 +102,9 @@ class Progress:
     trials_per_s: float
 
 
+MAX_SUMMARY_BYTES = 16 << 20
+"""Largest summary.json a resume keeps [bytes] (a run's is a few kB)."""
+
 PHASES = ("setup", "evaluation", "ga_and_logs", "check", "plot")
 """Phases of a run's wall time: evaluator start (worker processes), the
 evaluator's calls (the trials), everything else in the loop (the GA's draws and
@@ -144,14 +147,18 @@ class Evolution(RunFolder):
         self._set_aside: Path | None = None  # the run --force replaces, until committed
         self._fresh = not _resume  # a new run without its first checkpoint yet
         self._created = False  # _create has written the new run's files
+        self._resumed_done = False  # resumed when already finished (_load_checkpoint)
+        for name in (*RUN_FILES, *OUTPUTS):  # what the run will write: a file or nothing
+            p = self.out / name
+            if p.is_symlink():
+                raise RunFolderError(f"{p} is a symbolic link; zmpgait does not write "
+                                     "through links")
+            if name in OUTPUTS and os.path.lexists(p) and not p.is_file():
+                raise RunFolderError(f"{p} is not a regular file; the run writes it: move it "
+                                     "away first")
         if not _resume:
             self._check_is_run_folder()
         self._made_folder = not self.out.exists()
-        for name in OUTPUTS:  # what the run will write must be writable as a file
-            p = self.out / name
-            if os.path.lexists(p) and (p.is_symlink() or not p.is_file()):
-                raise RunFolderError(f"{p} is not a regular file; the run writes it: move it "
-                                     "away first")
         self.lock = RunLock(self.out)
         try:
             if _resume:
@@ -186,8 +193,8 @@ class Evolution(RunFolder):
     @classmethod
     def continued(cls, cfg: EvolveConfig, out: str | Path, force: bool = False) -> Evolution:
         """The run of ``cfg`` in ``out``: resumed where the folder holds this same
-        config, the evaluator aside (a finished run is only re-summarised; the rest
-        of it runs on ``cfg``'s evaluator), else started over in it (what an
+        config, the evaluator aside (a finished run keeps its files as they are; the
+        rest of it runs on ``cfg``'s evaluator), else started over in it (what an
         experiment does with each of its run folders); ``force`` always starts over."""
         out = Path(out)
         same = False
@@ -213,6 +220,11 @@ class Evolution(RunFolder):
         out = Path(out)
         cfg_path = out / "config.toml"
         if not is_run_folder(out):
+            for n in RUN_FILES:
+                if (out / n).is_symlink():
+                    raise RunFolderError(f"{out / n} is a symbolic link; zmpgait does not "
+                                         "write through links (a run folder holds its own "
+                                         "files)")
             missing = [n for n in RUN_FILES if not (out / n).is_file()]
             raise RunFolderError(f"{out} is not a run folder (no {', '.join(missing)})")
         try:
@@ -243,6 +255,11 @@ class Evolution(RunFolder):
         the summary and the figure are made (a video can start rendering then).
         """
         cfg = self.cfg
+        if self._resumed_done:  # finished before this resume: nothing to evaluate
+            try:
+                return self.finish(on_best)
+            finally:
+                self.lock.release()
         t_setup = time.perf_counter()
         try:
             evaluator = make_evaluator(cfg.run.evaluator, cfg.trial, cfg.metrics,
@@ -360,7 +377,13 @@ class Evolution(RunFolder):
         return _count_invalid(self.individuals)
 
     def finish(self, on_best: Callable[[GaitParams], Any] | None = None) -> dict[str, Any]:
-        """Write best_gait.toml, summary.json and the learning curve."""
+        """Write best_gait.toml, summary.json and the learning curve; a run that was
+        finished when resumed keeps them as they are (:meth:`_kept_summary`)."""
+        kept = self._kept_summary()
+        if kept is not None:
+            if on_best is not None:
+                on_best(load_gait(self.out / "best_gait.toml"))
+            return kept
         best_x, best_f = self.ga.best()
         best = self.genome.decode(best_x, name=f"evolved-{self.cfg.run.genome}")
         atomic_write(self.out / "best_gait.toml", dump_gait(best))
@@ -393,6 +416,29 @@ class Evolution(RunFolder):
         write_json(self.out / "summary.json", summary, indent=2)
         return summary
 
+
+    def _kept_summary(self) -> dict[str, Any] | None:
+        """The summary of a run that was finished when resumed, as its ``summary.json``
+        has it, where that and the files beside it are there and agree with the
+        checkpoint: the resume then rewrites none of them (the first process's
+        ``phase_s`` and ``worker_restarts`` stay). None otherwise (they are written)."""
+        if not self._resumed_done:
+            return None
+        path = self.out / "summary.json"
+        for name in ("summary.json", "best_gait.toml", "learning_curve.png"):
+            p = self.out / name
+            if p.is_symlink() or not p.is_file():
+                return None
+        try:
+            if path.stat().st_size > MAX_SUMMARY_BYTES:
+                return None
+            summary = json.loads(path.read_bytes())
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            return None
+        if not (isinstance(summary, dict) and summary.get("trials") == self.trials
+                and summary.get("generations") == self.ga.generation):
+            return None
+        return summary
 
     def _check(self, best: GaitParams) -> dict[str, Any]:
         """The best gait on the stability check's perturbed trials, without its

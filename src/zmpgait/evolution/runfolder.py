@@ -15,6 +15,7 @@ import importlib
 import json
 import math
 import os
+import stat
 import threading
 import tomllib
 from dataclasses import asdict
@@ -24,7 +25,9 @@ from typing import Any
 from zmpgait.errors import ParameterError, ZmpgaitError
 from zmpgait.evolution.config import config_from_dict, flatten
 from zmpgait.evolution.optimizers import OptimizerConfig
+from zmpgait.io import safefs
 from zmpgait.io.jsonio import atomic_write
+from zmpgait.io.readers import iter_jsonl, read_json
 
 CHECKPOINT_VERSION = 2
 LOCK_NAME = ".lock"
@@ -42,6 +45,8 @@ OUTPUTS = ("checkpoint.json", "summary.json", "best_gait.toml", "learning_curve.
 """What a run writes besides its config and logs."""
 RUN_FILES = ("config.toml", "individuals.jsonl", "generations.jsonl")
 """What makes a folder a run folder: these, as regular files."""
+SET_ASIDE_NAMES = (*RUN_FILES, *OUTPUTS)
+"""What ``--force`` sets aside until the new run's first checkpoint (then deletes)."""
 MAX_CHECKPOINT_BYTES = 256 << 20
 """Largest checkpoint read [bytes] (a population of 10 000 is a few MB)."""
 
@@ -53,11 +58,14 @@ def is_run_folder(folder: Path) -> bool:
 
 
 def _append(path: Path, lines: list[str]) -> int:
-    with open(path, "a") as f:
-        f.write("".join(line + "\n" for line in lines))
-        f.flush()
-        os.fsync(f.fileno())
-    return path.stat().st_size
+    """Append ``lines`` to a log (a regular file, never through a link); its new size."""
+    return safefs.append(path, "".join(line + "\n" for line in lines).encode())
+
+
+def _lines(path: Path) -> int:
+    """Number of lines (newlines) in the log ``path``."""
+    with open(path, "rb") as f:
+        return sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b""))
 
 
 def _prefix_sha256(path: Path, size: int) -> str:
@@ -83,13 +91,22 @@ class RunLock:
 
     def __init__(self, folder: Path) -> None:
         self._fd: int | None = None
-        folder.mkdir(parents=True, exist_ok=True)
+        safefs.make_folder(folder)
         self.path = folder / LOCK_NAME
+        if self.path.is_symlink():
+            raise RunFolderError(f"{self.path} is a symbolic link; zmpgait does not write "
+                                 "through links")
         try:
-            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW
+                               | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
         except OSError as exc:
             raise RunFolderError(f"cannot lock run folder {folder}: {self.path} "
                                  f"{exc.strerror.lower() if exc.strerror else exc}") from None
+        if not stat.S_ISREG(os.fstat(self._fd).st_mode):
+            os.close(self._fd)
+            self._fd = None
+            raise RunFolderError(f"cannot lock run folder {folder}: {self.path} is not a "
+                                 "regular file (move it away)")
         try:
             fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -179,28 +196,29 @@ class RunFolder:
                     if same else "it holds a run of a different config")
             raise RunFolderError(f"run folder {self.out} exists and {hint}; "
                                  "pass --force to start over in it")
-        self.out.mkdir(parents=True, exist_ok=True)
+        safefs.make_folder(self.out)
         # The old run is set aside, not deleted, until the new one has its first
         # checkpoint: a run that fails before (a seed that cannot walk) puts it back.
-        old = [p for p in (cfg_path, self.individuals, self.generations_log, self.checkpoint,
-                           self.out / "summary.json", self.out / "best_gait.toml",
-                           self.out / "learning_curve.png") if p.is_file()]
+        # The set-aside folder is the run's own (a marker in it), so that only it goes.
+        old = [p for p in (self.out / name for name in SET_ASIDE_NAMES)
+               if p.is_file() and not p.is_symlink()]
         if old:
-            self._set_aside = self.out / f".replaced.{os.getpid()}"
-            self._set_aside.mkdir()
+            self._set_aside = safefs.set_aside_folder(self.out)
             for p in old:
                 os.replace(p, self._set_aside / p.name)
         self._created = True
         atomic_write(cfg_path, self.cfg.to_toml())
-        self.individuals.touch()
-        self.generations_log.touch()
+        safefs.write_text(self.individuals, "")
+        safefs.write_text(self.generations_log, "")
 
     def _committed(self) -> None:
-        """The first checkpoint is written: the run replaced for --force goes for good."""
-        import shutil
-
-        for old in self.out.glob(".replaced.*"):  # also one left by a run killed before this
-            shutil.rmtree(old, ignore_errors=True)
+        """The first checkpoint is written: the run replaced for --force goes for good
+        (its files in the set-aside folder, and only they, are deleted; also those
+        of a run killed before this point). A folder without the marker
+        :func:`~zmpgait.io.safefs.set_aside_folder` writes is never deleted."""
+        for old in self.out.glob(safefs.SET_ASIDE_PREFIX + "*"):
+            with contextlib.suppress(OSError):
+                safefs.remove_set_aside(old, SET_ASIDE_NAMES)
         self._set_aside = None
         self._fresh = False
 
@@ -214,8 +232,9 @@ class RunFolder:
                 p.unlink(missing_ok=True)
         if self._set_aside is not None:
             for p in self._set_aside.iterdir():
-                os.replace(p, self.out / p.name)
-            self._set_aside.rmdir()
+                if p.name in SET_ASIDE_NAMES:
+                    os.replace(p, self.out / p.name)
+            safefs.remove_set_aside(self._set_aside, ())
             self._set_aside = None
         self.lock.release()
         if self._made_folder:
@@ -225,22 +244,13 @@ class RunFolder:
 
     def _checked_state(self) -> dict[str, Any]:
         """The checkpoint, validated field by field (one-line errors naming it)."""
-        import stat
-
         where = str(self.checkpoint)
         again = "the run cannot resume: start it over with --force"
-        try:
-            st = os.stat(self.checkpoint)
-        except OSError as exc:
-            raise RunFolderError(f"{where} cannot be read ({exc.strerror}); {again}") from None
-        if not stat.S_ISREG(st.st_mode) or st.st_size > MAX_CHECKPOINT_BYTES:
-            raise RunFolderError(f"{where} is not a checkpoint file (a regular file of at most "
-                                 f"{MAX_CHECKPOINT_BYTES >> 20} MiB); {again}")
-        try:
-            state = json.loads(self.checkpoint.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-            why = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
-            raise RunFolderError(f"{where} cannot be read as JSON ({why}); {again}") from None
+        try:  # the hardened reader: a regular file of at most MAX_CHECKPOINT_BYTES, JSON
+            state = read_json(self.checkpoint, "checkpoint", limit=MAX_CHECKPOINT_BYTES,
+                              kind=None, expected="a checkpoint file", error=RunFolderError)
+        except RunFolderError as exc:
+            raise RunFolderError(f"{exc}; {again}") from None
         if not isinstance(state, dict):
             raise RunFolderError(f"{where} holds {type(state).__name__}, not a checkpoint "
                                  f"object; {again}")
@@ -287,9 +297,19 @@ class RunFolder:
         return state
 
     def _load_checkpoint(self) -> None:
-        if not os.path.lexists(self.checkpoint):  # killed before the first checkpoint
-            self.individuals.write_text("")
-            self.generations_log.write_text("")
+        if not os.path.lexists(self.checkpoint):
+            # killed before the first checkpoint, before any trial was logged: nothing
+            # to continue, nothing to lose; logs without a checkpoint are kept as they are
+            held = [(path, _lines(path)) for path in (self.individuals, self.generations_log)
+                    if path.stat().st_size]
+            if held:
+                what = " and ".join(f"{path.name} holds {n} line{'s' * (n != 1)}"
+                                    for path, n in held)
+                raise RunFolderError(
+                    f"{self.out} has no checkpoint.json but {what}: the run cannot resume "
+                    "without its checkpoint and its logs are left as they are; restore "
+                    "checkpoint.json, or start the run over with --force (which replaces "
+                    "them)")
             return
         state = self._checked_state()
         stored = state.get("config_toml")
@@ -340,8 +360,8 @@ class RunFolder:
         for path, size in ((self.individuals, state["individuals_bytes"]),
                            (self.generations_log, state["generations_bytes"])):
             if path.stat().st_size != size:  # lines written after the checkpoint
-                with open(path, "r+b") as f:
-                    f.truncate(size)
+                safefs.truncate(path, size)
+        self._resumed_done = self.ga.done
 
     def _save_checkpoint(self, ind_bytes: int, gen_bytes: int) -> None:
         state = {"version": CHECKPOINT_VERSION, "ga": self.ga.state_dict(),
@@ -355,15 +375,17 @@ class RunFolder:
 
 
 def _count_invalid(path: Path) -> dict[str, int]:
+    """Invalid individuals of a log by reason; a record whose ``valid`` is not
+    false is not counted, one whose ``reason`` is not a string counts as ``other``
+    (a version-1 checkpoint does not vouch for the log's lines)."""
     counts: dict[str, int] = {}
-    with open(path) as f:
-        for line in f:
-            r = json.loads(line)
-            if not r["valid"]:
-                why = next((k for k in ("infeasible", "fell", "unstable", "too short",
-                                        "not straight")
-                            if k in r["reason"]), "other")
-                counts[why] = counts.get(why, 0) + 1
+    for _, r in iter_jsonl(path, "individual log", error=RunFolderError):
+        if r.get("valid") is False:
+            reason = r.get("reason")
+            why = next((k for k in ("infeasible", "fell", "unstable", "too short",
+                                    "not straight")
+                        if isinstance(reason, str) and k in reason), "other")
+            counts[why] = counts.get(why, 0) + 1
     return counts
 
 
@@ -401,15 +423,9 @@ def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
     rows = read_generations(run_dir)
     summary_path = run_dir / "summary.json"
     summary: Any = {}
-    if summary_path.exists():
-        try:
-            summary = json.loads(summary_path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-            raise RunFolderError(f"{summary_path} cannot be read as JSON "
-                                 f"({type(exc).__name__}: {exc})") from None
-        if not isinstance(summary, dict):
-            raise RunFolderError(f"{summary_path} holds {type(summary).__name__}, not the "
-                                 "run's summary object")
+    if os.path.lexists(summary_path):
+        summary = read_json(summary_path, "run summary", expected="the run's summary object",
+                            error=RunFolderError)
     return plot_learning_curve(rows, summary, target)
 
 
@@ -420,22 +436,13 @@ def read_generations(run_dir: str | Path) -> list[dict[str, Any]]:
         RunFolderError: no log, or a line that is not a generation record (named).
     """
     path = Path(run_dir) / "generations.jsonl"
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise RunFolderError(f"{run_dir} is not a run folder (no generations.jsonl)")
-    try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RunFolderError(f"{path} cannot be read as text ({exc})") from None
     out = []
     need = ("generation", "best", "median", "mean", "trials")
-    for k, line in enumerate(lines, 1):
-        try:
-            row = json.loads(line)
-        except (json.JSONDecodeError, RecursionError):
-            if k == len(lines):
-                break  # a line cut by a kill, past the last checkpoint
-            raise RunFolderError(f"{path} line {k} is not JSON") from None
-        if not isinstance(row, dict) or not all(
+    # the hardened reader: a last line cut by a kill ends the log; others must be objects
+    for k, row in iter_jsonl(path, "generation log", error=RunFolderError):
+        if not all(
                 isinstance(row.get(key), int | float) and not isinstance(row.get(key), bool)
                 for key in need):
             raise RunFolderError(f"{path} line {k} is not a generation record (numbers "

@@ -1,18 +1,25 @@
 """Run folders found on disk: list them, compare two (``zmpgait runs``).
 
 A run folder is what ``zmpgait evolve`` writes (``config.toml`` plus its
-logs); it is finished when ``summary.json`` exists, else it stopped after the
-last generation in ``generations.jsonl`` (``zmpgait evolve --resume`` goes on).
+logs); it is running while a live process holds its lock (``.lock``), else
+finished when ``summary.json`` exists, else it stopped after the last
+generation in ``generations.jsonl`` (``zmpgait evolve --resume`` goes on). A
+folder whose files cannot be read is listed as unreadable, with the reason.
 """
 
 from __future__ import annotations
 
-import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from zmpgait.errors import ParameterError
+
+
+def _get(d: Any, key: str) -> Any:
+    """``d[key]`` if ``d`` is a JSON object holding it, else None (files are not trusted)."""
+    return d.get(key) if isinstance(d, dict) else None
 
 
 @dataclass(frozen=True)
@@ -24,90 +31,160 @@ class RunInfo:
     generations_done: int
     """The last completed generation (0: only the initial population)."""
     summary: dict[str, Any] | None
-    best_so_far: float | None
-    best_speed_so_far: float | None
+    best_so_far: Any
+    best_speed_so_far: Any
+    lock_holder: str | None = None
+    """The PID (as ``.lock`` records it; ``?`` if none) of the live process
+    holding the folder's lock, or None: no process is running in it."""
+    error: str | None = None
+    """Why the folder's files cannot be read (a listing's unreadable run), or None."""
 
     @property
     def finished(self) -> bool:
         return self.summary is not None
 
+    @property
+    def running(self) -> bool:
+        """A live process holds the folder's lock (an evolution, or its resume)."""
+        return self.lock_holder is not None
+
+    @property
+    def status(self) -> str:
+        """``unreadable``, ``running``, ``finished`` or ``stopped`` (resume it)."""
+        if self.error is not None:
+            return "unreadable"
+        return "running" if self.running else "finished" if self.finished else "stopped"
+
     def row(self) -> dict[str, Any]:
         """Plain dict for tables and ``--json``."""
-        run, ga = self.config.get("run", {}), self.config.get("ga", {})
+        run, ga = _get(self.config, "run"), _get(self.config, "ga")
         s = self.summary or {}
-        prov = s.get("provenance", {})
+        prov = _get(s, "provenance")
+        best = _get(s, "best_fitness") if "best_fitness" in s else self.best_so_far
+        speed = _get(s, "best_speed_mm_s") if "best_speed_mm_s" in s else self.best_speed_so_far
         return {
-            "path": str(self.path), "genome": run.get("genome"), "seed": run.get("seed"),
-            "population": ga.get("population"), "generations": ga.get("generations"),
-            "generations_done": self.generations_done,
-            "status": "finished" if self.finished else "stopped",
-            "best_fitness": s.get("best_fitness", self.best_so_far),
-            "best_speed_mm_s": s.get("best_speed_mm_s", self.best_speed_so_far),
-            "trials": s.get("trials"), "zmpgait_version": prov.get("zmpgait_version"),
-            "utc_time": prov.get("utc_time"),
+            "path": str(self.path), "genome": _get(run, "genome"), "seed": _get(run, "seed"),
+            "population": _get(ga, "population"), "generations": _get(ga, "generations"),
+            "generations_done": self.generations_done, "status": self.status,
+            "pid": self.lock_holder, "error": self.error,
+            "best_fitness": best, "best_speed_mm_s": speed,
+            "trials": _get(s, "trials"), "zmpgait_version": _get(prov, "zmpgait_version"),
+            "utc_time": _get(prov, "utc_time"),
         }
+
+
+def lock_holder(folder: str | Path) -> str | None:
+    """Who holds the lock of a run folder: the PID its ``.lock`` records (``?``
+    if none), or None when no live process holds it.
+
+    The lock is an ``flock`` on ``.lock`` that a run holds for its whole life
+    (:class:`~zmpgait.evolution.runfolder.RunLock`) and the kernel drops when
+    the process ends, however it ends: it is probed here with a non-blocking
+    shared ``flock`` on a descriptor of its own, taken and dropped at once, so
+    a PID left in the file by a killed run reads as not running, and a PID
+    reused by another process cannot be mistaken for the run.
+    """
+    import fcntl
+    import stat
+
+    from zmpgait.evolution.runfolder import LOCK_NAME
+
+    try:
+        fd = os.open(Path(folder) / LOCK_NAME, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW
+                     | getattr(os, "O_CLOEXEC", 0))
+    except OSError:  # no lock file (or a link, which no run locks): nobody holds it
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            return pid if pid.isdigit() else "?"
+        except OSError:
+            return None
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
 
 
 def read_run(path: str | Path) -> RunInfo:
     """The :class:`RunInfo` of one run folder.
 
+    Every file is read by the hardened readers (:mod:`zmpgait.io.readers`);
+    values inside them are not trusted (a field of the wrong kind shows as is).
+
     Raises:
         ParameterError: ``path`` is not a run folder, or its files are unreadable.
     """
-    import tomllib
+    from zmpgait.io.readers import iter_jsonl, read_json
+    from zmpgait.io.tomlio import read_toml
 
     path = Path(path)
     cfg_file = path / "config.toml"
-    if not cfg_file.is_file():
+    if not os.path.lexists(cfg_file):
         raise ParameterError(f"{path} is not a run folder (no config.toml)")
-    try:
-        config = tomllib.loads(cfg_file.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ParameterError(f"{cfg_file} cannot be read as a run config ({exc})") from None
-    gens: list[dict[str, Any]] = []
+    config = read_toml(cfg_file, "run config")
+    last: dict[str, Any] = {}
     log = path / "generations.jsonl"
-    if log.is_file():
-        for line in log.read_text(errors="replace").splitlines():
-            try:
-                gens.append(json.loads(line))
-            except json.JSONDecodeError:
-                break  # a line cut by a kill: the run stopped before it
+    if os.path.lexists(log):
+        for _, row in iter_jsonl(log, "generation log"):
+            last = row
     summary = None
-    if (path / "summary.json").is_file():
-        try:
-            summary = json.loads((path / "summary.json").read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ParameterError(f"{path / 'summary.json'} is not readable JSON ({exc})"
-                                 ) from None
-        if not isinstance(summary, dict):
-            raise ParameterError(f"{path / 'summary.json'} is not a JSON object")
-    last = gens[-1] if gens else {}
-    done = last.get("generation", 0) if isinstance(last.get("generation"), int) else 0
+    if os.path.lexists(path / "summary.json"):
+        summary = read_json(path / "summary.json", "run summary",
+                            expected="the run's summary object")
+    g = last.get("generation", 0)
+    done = g if isinstance(g, int) and not isinstance(g, bool) else 0
     return RunInfo(path, config, done, summary, last.get("best"),
-                   last.get("best_speed_mm_s"))
+                   last.get("best_speed_mm_s"), lock_holder=lock_holder(path))
 
 
 def find_runs(root: str | Path) -> list[RunInfo]:
     """Every run folder at or below ``root``, sorted by path.
 
-    Folders that are not run folders are skipped; a run folder whose files
-    cannot be read is skipped too (``read_run`` on it says why).
+    Folders that are not run folders (no ``config.toml`` beside a
+    ``generations.jsonl``) and the old runs ``--force`` set aside are skipped; a run folder whose files cannot be
+    read is listed as ``unreadable`` with the reason (:attr:`RunInfo.error`),
+    and the others are listed as ever.
     """
+    from zmpgait.io.tomlio import read_toml
+
     root = Path(root)
     if not root.is_dir():
         raise ParameterError(f"{root} is not a folder")
+    from zmpgait.io.safefs import SET_ASIDE_PREFIX
+
     found = []
     for cfg in sorted(root.rglob("config.toml")):
-        if (cfg.parent / "generations.jsonl").exists():
+        if any(part.startswith(SET_ASIDE_PREFIX) for part in cfg.relative_to(root).parts):
+            continue  # a run put aside by --force, not a run of its own
+        if os.path.lexists(cfg.parent / "generations.jsonl"):
             try:
                 found.append(read_run(cfg.parent))
-            except ParameterError:
-                continue
+            except ParameterError as exc:
+                try:  # its config, where that is what reads
+                    config = read_toml(cfg, "run config")
+                except ParameterError:
+                    config = {}
+                found.append(RunInfo(cfg.parent, config, 0, None, None, None,
+                                     lock_holder=lock_holder(cfg.parent), error=str(exc)))
     return found
 
 
-def _num(v: Any, fmt: str) -> str:
-    return "-" if v is None else format(v, fmt)
+def _num(v: Any, fmt: str, width: int = 12) -> str:
+    """``v`` formatted as ``fmt``; ``-`` for None, as written for any other kind."""
+    if v is None:
+        return "-"
+    try:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise TypeError
+        return format(v, fmt)
+    except (TypeError, ValueError):
+        text = repr(v) if not isinstance(v, str) else v
+        return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def format_runs(runs: list[RunInfo], root: Path) -> str:
@@ -120,10 +197,17 @@ def format_runs(runs: list[RunInfo], root: Path) -> str:
     for r in runs:
         d = r.row()
         name = str(r.path.relative_to(root)) if r.path.is_relative_to(root) else str(r.path)
-        gens = f"{d['generations_done']}/{d['generations']}"
-        made = (f"{d['utc_time'][:16]} v{d['zmpgait_version']}" if d["utc_time"]
-                else ("stopped: resume it" if not r.finished else "-"))
-        lines.append(f"{name[-40:]:40s} {d['genome']!s:9s} {_num(d['seed'], 'd'):>4s} "
+        gens = f"{d['generations_done']}/{_num(d['generations'], 'd', 5)}"
+        if r.error is not None:
+            made = f"unreadable: {r.error}"
+        elif r.running:
+            made = f"running (process {r.lock_holder})"
+        elif isinstance(d["utc_time"], str):
+            made = f"{d['utc_time'][:16]} v{_num(d['zmpgait_version'], 's', 20)}"
+        else:
+            made = "stopped: resume it" if not r.finished else "-"
+        lines.append(f"{name[-40:]:40s} {_num(d['genome'], 's', 9):9s} "
+                     f"{_num(d['seed'], 'd'):>4s} "
                      f"{_num(d['population'], 'd'):>4s} {gens:>9s} "
                      f"{_num(d['best_fitness'], '.1f'):>12s} "
                      f"{_num(d['best_speed_mm_s'], '.0f'):>10s} "
@@ -142,8 +226,8 @@ def compare(a: RunInfo, b: RunInfo) -> dict[str, Any]:
     ra, rb = a.row(), b.row()
     results = {k: [ra[k], rb[k]] for k in keys}
     for name in ("direction_deviation_deg", "accel_change", "frame_loss"):
-        ma = ((a.summary or {}).get("best_metrics") or {}).get(name)
-        mb = ((b.summary or {}).get("best_metrics") or {}).get(name)
+        ma = _get(_get(a.summary, "best_metrics"), name)
+        mb = _get(_get(b.summary, "best_metrics"), name)
         results[f"best {name}"] = [ma, mb]
     return {"runs": [str(a.path), str(b.path)], "config_differences": changed,
             "results": results}

@@ -275,17 +275,21 @@ def read_grid(path: str | Path, cfg: CalibrationConfig) -> tuple[NDArray, NDArra
         ParameterError: unreadable, other columns, or not the full grid of
             ``cfg`` in its order; the message says what differs.
     """
+    import io
+
+    from zmpgait.io.readers import JSON_MAX, read_text
+
     path = Path(path)
+    text = read_text(path, "grid file", JSON_MAX, expected="a grid.csv of zmpgait calibrate")
     try:
-        with path.open(newline="") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise ParameterError(f"grid file {path}: cannot read it ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ParameterError(f"grid file {path} is not a CSV text file") from None
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise ParameterError(f"grid file {path} is not a CSV text file ({exc})") from None
     want = grid_header(cfg)
     if not rows or rows[0] != want:
-        raise ParameterError(f"grid file {path}: columns {rows[0] if rows else []} are not "
+        have = repr(rows[0] if rows else [])
+        have = have if len(have) <= 200 else have[:197] + "..."
+        raise ParameterError(f"grid file {path}: columns {have} are not "
                              f"this calibration's {want}")
     grid = np.array(list(itertools.product(*(a.values for a in cfg.axes))), float)
     n_axes = len(cfg.axes)
@@ -437,6 +441,7 @@ def write_calibration(cal: Calibration, out_dir: str | Path) -> list[Path]:
     """calibration.json, grid.csv (every simulated grid point) and calibration.png."""
     from zmpgait.experiments.calibrate_format import plot_calibration
     from zmpgait.io.jsonio import write_json
+    from zmpgait.io.safefs import atomic_file
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -444,7 +449,7 @@ def write_calibration(cal: Calibration, out_dir: str | Path) -> list[Path]:
     p_json = out / "calibration.json"
     write_json(p_json, d, indent=2)
     p_csv = out / "grid.csv"
-    with p_csv.open("w", newline="") as f:
+    with atomic_file(p_csv, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(grid_header(cal.cfg))
         for values, figs in zip(cal.grid, cal.figures, strict=True):

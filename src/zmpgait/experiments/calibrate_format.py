@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from zmpgait.experiments.identification import Posterior
+from zmpgait.io.safefs import save_figure
 
 
 def format_calibration(d: dict[str, Any]) -> str:
@@ -156,6 +157,6 @@ def plot_calibration(d: dict[str, Any], post: Posterior | None, path: str | Path
             a.set_xlabel(axes_names[i], fontsize=8)
             a.set_ylabel(axes_names[j], fontsize=8)
             a.set_title(f"joint posterior: correlation {corr[i, j]:+.2f}", fontsize=9)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
     return path

@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from zmpgait.io.safefs import save_figure
 from zmpgait.measure.metrics import Metrics
 from zmpgait.sim.trace import Trace
 
@@ -79,7 +80,7 @@ def plot_walk(trace: Trace, metrics: Metrics, path: str | Path, title: str = "")
         f"{title}  v = {metrics.speed_mm_s:.0f} mm/s, δ = {metrics.direction_deviation_deg:.1f}°, "
         f"σ = {metrics.accel_change:.2f} m/s²/reading, μ = {metrics.frame_loss:.2f}, {status}"
     )
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -93,7 +94,7 @@ def plot_plan(planner, trace: Trace | None, path: str | Path, title: str = "") -
     (c) paw paths in the body frame, side view.
 
     Args:
-        planner: a :class:`~zmpgait.gait.zmp.ZmpTrot`.
+        planner (zmpgait.gait.zmp.ZmpTrot): the ZMP trot whose plan is drawn.
         trace: a trial of that planner (or None for the plan alone).
         path: PNG to write.
     """
@@ -196,7 +197,7 @@ def plot_plan(planner, trace: Trace | None, path: str | Path, title: str = "") -
     ax_s.legend(loc="best", fontsize=8)
     fig.suptitle(f"{title} ZMP plan: period {period:.3f} s, step {g.locus.step_length:.0f} mm, "
                  f"CoG height {plan.com_height * mm:.0f} mm")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -239,7 +240,7 @@ def plot_psd(data: dict, info: dict, axes_names: tuple[str, ...], path: str | Pa
              if ratio else "")
     fig.suptitle(f"body acceleration spectra, {len(next(iter(info['gaits'].values()))['trials'])}"
                  f" trials per gait, band {band[0]:g}-{band[1]:g} Hz shaded{extra}")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)
 
@@ -284,7 +285,7 @@ def plot_psd_periods(info: dict, path: str | Path) -> Path:
     ax.set_xlim(min(r["period_s"] for r in rows) - 0.02, max(r["period_s"] for r in rows) + 0.02)
     if done:
         ax.legend(fontsize=8)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)
 
@@ -311,7 +312,7 @@ def plot_terrain_diameter(data_path: str | Path, path: str | Path) -> Path:
                  f"{cfg['diameter_speed']:.0f} mm/s, "
                  f"{cfg['diameter_trials']} trials per point (Wilson 95 %)")
     ax.legend()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)
 
@@ -346,9 +347,14 @@ def plot_weights(data: dict, path: str | Path) -> Path:
                     f"[{v['interval'][0]:+.3g}, {v['interval'][1]:+.3g}]\n{v['winner']}",
                     fontsize=8.5)
         a.set_ylabel("best fitness per seed (its own weighting)", fontsize=8)
-    fig.suptitle("fitness-weight study: bars are medians; titles: ZMP minus kinematic "
-                 "median [bootstrap 95 % interval], the verdict", fontsize=9)
-    fig.savefig(path, dpi=110)
+    import textwrap
+
+    # wrapped to the figure's width (about 12 characters of 9 pt per inch), so that
+    # a study of two weightings does not clip it
+    fig.suptitle(textwrap.fill("fitness-weight study: bars are medians; titles: ZMP minus "
+                               "kinematic median [bootstrap 95 % interval], the verdict",
+                               width=int(12 * 3.2 * len(rows))), fontsize=9)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -381,7 +387,7 @@ def plot_start(data: dict, path: str | Path) -> Path:
     b.set_xticks(range(len(variants)), list(variants), rotation=20, fontsize=8)
     b.set_ylabel("heading change at the ramp's end [deg]")
     b.set_title("per trial; bars are medians", fontsize=9)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -429,7 +435,7 @@ def plot_topspeed_band(band: dict, path: str | Path) -> Path:
                 f"{crit}" + (f", limits {limits}" if limits else "")
                 + " (x: none stable; arrow: at the step bound)", fontsize=8)
     a.legend(fontsize=7, loc="lower right")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -479,6 +485,6 @@ def plot_optimizers(data: dict, path: str | Path) -> Path:
                 ax.set_xlabel("trials")
                 ax.set_ylabel("best stable speed so far [mm/s]")
     fig.suptitle(f"optimisers on {data['budget']} trials each; shaded: range over seeds")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +20,7 @@ import numpy as np
 from zmpgait.evolution.config import EvolveConfig
 from zmpgait.evolution.run import Evolution, read_generations
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import copy_file
 
 GENOMES = ("zmp", "kinematic")
 
@@ -84,7 +84,7 @@ def gather(out: str | Path, cfg: LearningConfig) -> dict[str, Any]:
                          "screened_share": summary.get("screened_share", 0.0),
                          "invalid_trials": summary.get("invalid_trials", {})})
         best = max(runs, key=lambda r: r["best_fitness"])
-        shutil.copyfile(out / best["folder"] / "best_gait.toml", out / f"best_{genome}.toml")
+        copy_file(out / best["folder"] / "best_gait.toml", out / f"best_{genome}.toml")
         fit = np.array([r["best_fitness"] for r in runs])
         data["genomes"][genome] = {
             "runs": runs, "best_of_seeds": best["folder"],

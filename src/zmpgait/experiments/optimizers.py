@@ -42,6 +42,7 @@ from zmpgait.evolution.config import EvolveConfig
 from zmpgait.evolution.optimizers import OPTIMIZERS, OptimizerConfig
 from zmpgait.evolution.run import Evolution
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import write_text
 
 
 @dataclasses.dataclass(frozen=True)
@@ -234,7 +235,7 @@ def gather(out: str | Path, cfg: OptimizersConfig) -> dict[str, Any]:
     data["tests"] = rank_tests({k: [r["best_fitness"] for r in d["runs"]]
                                 for k, d in data["optimizers"].items()})
     write_json(out / "optimizers.json", data)
-    (out / "optimizers.md").write_text(format_optimizers(data))
+    write_text(out / "optimizers.md", format_optimizers(data))
     plot_optimizers(data, out / "optimizers.png")
     return data
 
@@ -288,7 +289,7 @@ def gather_genomes(out: str | Path, cfg: OptimizersConfig,
     data: dict[str, Any] = {"budget": cfg.budget, "seeds": list(cfg.seeds),
                             "population": cfg.population, "genomes": genomes}
     write_json(out / "optimizers.json", data)
-    (out / "optimizers.md").write_text(
-        "\n".join(format_optimizers(d) for d in data["genomes"].values()))
+    write_text(out / "optimizers.md",
+               "\n".join(format_optimizers(d) for d in data["genomes"].values()))
     plot_optimizers(data, out / "optimizers.png")
     return data

@@ -41,7 +41,8 @@ from scipy.signal import welch
 from zmpgait.experiments.stats import ratio_interval
 from zmpgait.gait.params import GaitParams, Locus, ParameterError, Timing, field_bounds
 from zmpgait.gait.planners import make_planner
-from zmpgait.io.jsonio import write_json
+from zmpgait.io.jsonio import atomic_write, write_json
+from zmpgait.io.safefs import write_with
 from zmpgait.measure.metrics import MetricsConfig, measure
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
@@ -489,11 +490,11 @@ def run_psd(gaits: dict[str, GaitParams], cfg: PsdConfig, out: str | Path) -> di
             result["own_cadence"] = {"gaits": own, "ratio": _ratio(own)}
         if cfg.periods:
             result["periods"] = period_sweep(sim, gaits, cfg)
-    np.savez(out / "psd.npz", f=freqs, **{f"psd_{n}": s for n, s in spectra.items()})
+    write_with(out / "psd.npz", np.savez, f=freqs, **{f"psd_{n}": s for n, s in spectra.items()})
     write_json(out / "psd.json", result)
     info = json.loads((out / "psd.json").read_text())
     plot_psd(dict(np.load(out / "psd.npz")), info, AXES, out / "psd.png")
     if info.get("periods"):
         plot_psd_periods(info, out / "psd_periods.png")
-    (out / "psd.md").write_text(format_psd(info))
+    atomic_write(out / "psd.md", format_psd(info))
     return result

@@ -46,6 +46,7 @@ from zmpgait.experiments.terrain import TerrainConfig, cross_field
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import write_text
 from zmpgait.measure.metrics import MetricsConfig
 from zmpgait.robot.ers7 import ers7
 from zmpgait.sim.randomize import RandomizationConfig, RandomizedSimulator
@@ -342,7 +343,7 @@ def run_robust(cfg: RobustConfig, out: str | Path,
         "test_seeds_unseen": not overlap, "wall_s": wall,
     }
     write_json(out / "robust.json", result, indent=1)
-    (out / "robust.md").write_text(format_robust(result))
+    write_text(out / "robust.md", format_robust(result))
     return result
 
 
@@ -438,7 +439,7 @@ def run_robust_seeds(cfg: RobustConfig, seeds: tuple[int, ...], out: str | Path,
                                                           np.array(pooled["plain"])),
                                "sensitivity_median_drop": sens_median}}
     write_json(out / "robust_seeds.json", result, indent=1)
-    (out / "robust_seeds.md").write_text(format_robust_seeds(result))
+    write_text(out / "robust_seeds.md", format_robust_seeds(result))
     return result
 
 

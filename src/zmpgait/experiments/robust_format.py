@@ -12,7 +12,7 @@ def _fmt(v: float | None, spec: str = ".1f") -> str:
 
 
 def format_robust(result: dict[str, Any]) -> str:
-    """robust.md: the tables of :func:`run_robust`'s result."""
+    """robust.md: the tables of :func:`~zmpgait.experiments.robust.run_robust`'s result."""
     c, ev, test, cmp_ = result["config"], result["evolution"], result["test"], \
         result["comparison"]
     r = c["rand"]
@@ -81,7 +81,8 @@ def format_robust(result: dict[str, Any]) -> str:
 
 
 def format_robust_seeds(result: dict[str, Any]) -> str:
-    """robust_seeds.md: the table of :func:`run_robust_seeds`'s result."""
+    """robust_seeds.md: the table of the result of
+    :func:`~zmpgait.experiments.robust.run_robust_seeds`."""
     c, a = result["config"], result["across_seeds"]
     r = c["rand"]
     lines = ["# Robust fitness against the plain one, over GA seeds", "",

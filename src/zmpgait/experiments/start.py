@@ -36,6 +36,7 @@ from zmpgait.errors import ParameterError
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.planners import make_planner
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import write_text
 from zmpgait.sim.trace import Trace
 from zmpgait.sim.trial import Simulator, TrialConfig, TrialFailure
 
@@ -129,7 +130,7 @@ def run_start(gaits: dict[str, GaitParams], cfg: StartConfig, out: str | Path
                 "t": t[keep].tolist(), "q25": q[0, keep].tolist(), "median": q[1, keep].tolist(),
                 "q75": q[2, keep].tolist(), "ramp": [ramp0, ramp1]}
     write_json(out / "start.json", data)
-    (out / "start.md").write_text(format_start(data))
+    write_text(out / "start.md", format_start(data))
     plot_start(data, out / "start.png")
     return data
 
@@ -141,7 +142,7 @@ def format_start(data: dict[str, Any]) -> str:
              f"Heading change of the body from the start, {n} seeded trials per variant, "
              "each the mean over the gait cycle that starts at the ramp's end (and 1 s "
              "later): the median of |change| and the 25-75 % range of the change.", "",
-             "| variant | |Δψ| at the ramp's end | Δψ 25-75 % | |Δψ| 1 s later | "
+             "| variant | \\|Δψ\\| at the ramp's end | Δψ 25-75 % | \\|Δψ\\| 1 s later | "
              "Δψ 25-75 % |", "|---|---|---|---|---|"]
     for name, v in data["variants"].items():
         if "failed" in v:

@@ -64,6 +64,7 @@ from zmpgait.experiments.terrain_format import MOVED_MM, PAPER_TABLE1, ROLE, for
 from zmpgait.gait.params import GaitParams, ParameterError
 from zmpgait.gait.planners import make_planner
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import write_text
 from zmpgait.measure.metrics import MetricsConfig, fall_time
 from zmpgait.sim.terrain import (
     PARK_X,
@@ -430,7 +431,7 @@ def run_terrain(gaits: dict[str, GaitParams], cfg: TerrainConfig,
             result["matched_clearance"] = _matched_rows(
                 result, matched, clear, cfg, flat, rough["loose"], cross, controls)
     write_json(out / "terrain.json", result)
-    (out / "terrain.md").write_text(format_tables(result))
+    write_text(out / "terrain.md", format_tables(result))
     if cfg.diameters:
         plot_terrain_diameter(out / "terrain.json", out / "terrain_diameter.png")
     return result

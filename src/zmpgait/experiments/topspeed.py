@@ -76,6 +76,7 @@ from zmpgait.experiments.topspeed_format import format_topspeed
 from zmpgait.gait.io import dump_gait, gait_from_dict, load_gait
 from zmpgait.gait.params import GaitParams
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import write_text
 from zmpgait.sim.trial import Simulator, TrialConfig
 
 __all__ = ["TopSpeedConfig", "run_topspeed", "run_topspeed_band", "run_topspeed_presets"]
@@ -100,7 +101,7 @@ def _first_evaluation(gait: GaitParams, evolve: EvolveConfig, cfg: TopSpeedConfi
 
 def _write(result: dict[str, Any], out: Path) -> None:
     write_json(out / "topspeed.json", result)
-    (out / "topspeed.md").write_text(format_topspeed(result))
+    write_text(out / "topspeed.md", format_topspeed(result))
     if "band" in result:
         from zmpgait.experiments.figures import plot_topspeed_band
 
@@ -241,7 +242,7 @@ def run_topspeed(seed_gait: GaitParams, reference: GaitParams, cfg: TopSpeedConf
                 raise ParameterError(f"topspeed.criterion = 'paper+fastforward': "
                                      f"{limits['error']}")
     seed_file = out / "seed_gait.toml"
-    seed_file.write_text(dump_gait(start_gait))
+    write_text(seed_file, dump_gait(start_gait))
     objective = ObjectiveConfig(
         kind="speed", repeats=cfg.repeats,
         max_direction_deviation_deg=(float("inf") if cfg.criterion == "sigma-mu-310"

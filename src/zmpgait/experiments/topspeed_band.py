@@ -347,6 +347,37 @@ def measure_band(gait: GaitParams, limits: dict[str, float] | None, cfg: TopSpee
     }
 
 
+CENSORED = {"no_stable_step": "no step length passed the criterion",
+            "step_bound": "stable up to the step-length bound, so its top speed is a lower bound"}
+"""What each ``censored`` code of a band's robot means."""
+
+
+def censored_text(band: dict[str, Any]) -> str:
+    """The band's censored robots in words (empty when none), e.g. ``"the fit: no step
+    length passed the criterion"``."""
+    parts = []
+    for entry in band.get("censored") or []:
+        robot, _, code = str(entry).partition(": ")
+        name = "the fit" if robot == "fit" else f"robot {robot}"
+        parts.append(f"{name}: {CENSORED.get(code, code.replace('_', ' '))}")
+    return "; ".join(parts)
+
+
+def range_text(band: dict[str, Any]) -> str:
+    """The band's range of top stable speeds in words, e.g. ``"292 to 375 mm/s"``, or
+    ``"277 mm/s (one robot of 3 stable)"`` when only one value was found."""
+    lo, hi = band.get("low_mm_s"), band.get("high_mm_s")
+    variants = band.get("variants") or []
+    found = sum(v.get("top_speed_mm_s_mean") is not None for v in variants)
+    if lo is None or hi is None:
+        return f"no stable speed on any of {len(variants)} robots"
+    if round(lo) == round(hi):
+        note = (f" (one robot of {len(variants)} stable)" if found == 1 else
+                f" ({found} of {len(variants)} robots stable, all at this speed)")
+        return f"{lo:.0f} mm/s" + note
+    return f"{lo:.0f} to {hi:.0f} mm/s"
+
+
 def bands_of(calibration: str | Path | None
              ) -> tuple[tuple[Band, ...], str, tuple[dict[str, float], ...]]:
     """(bands, source, joint draws): the recorded ones, or those of a ``calibration.json``."""

@@ -62,8 +62,8 @@ class TopSpeedConfig:
             step of the band search and of every preset (≥ 5).
         start_yaw_deg, start_joint_deg: start perturbation of those trials [deg].
         duration: walking time per trial [s].
-        max_direction_deviation_deg, lane_half_width_m, lane_length_m,
-            min_in_lane_fraction: the check's rules
+        max_direction_deviation_deg, lane_half_width_m, lane_length_m, min_in_lane_fraction:
+            the check's rules
             (:class:`~zmpgait.evolution.check.CheckConfig`); the δ limit is
             also the evolution's.
         presets: list every preset as passing or failing the criterion.

@@ -130,8 +130,9 @@ def format_band(band: dict[str, Any], num: Any) -> list[str]:
             f"{'–' if lane is None else f'{100 * lane:.0f} %'} | "
             f"{num(v['accel_change_mean'], '.3g')} | {num(v['frame_loss_mean'], '.3g')} | "
             f"{lim_cell} | {v['evaluations']} evaluations, {note.strip('; ')} |")
-    cens = ("; censored: " + ", ".join(band["censored"])) if band["censored"] else ""
-    lines += ["", f"Top stable speed over the robots: {num(band['low_mm_s'])} – "
-              f"{num(band['high_mm_s'])} mm/s (at the fit {num(band['fit_mm_s'])} mm/s; "
-              f"paper {band['paper_mm_s']:.0f} mm/s){cens}."]
+    from zmpgait.experiments.topspeed_band import censored_text, range_text
+
+    cens = f"; {censored_text(band)}" if band["censored"] else ""
+    lines += ["", f"Top stable speed over the robots: {range_text(band)} (at the fit "
+              f"{num(band['fit_mm_s'])} mm/s; paper {band['paper_mm_s']:.0f} mm/s){cens}."]
     return lines

@@ -350,11 +350,12 @@ def topspeed_claim(top: dict[str, Any]) -> Claim:
     lo, hi = mean - half, mean + half
     if band and band.get("low_mm_s") is not None:
         lo, hi = min(lo, band["low_mm_s"]), max(hi, band["high_mm_s"])
-        ours += (f"; over the servo constants' joint posterior {band['low_mm_s']:.0f} to "
-                 f"{band['high_mm_s']:.0f} mm/s")
+        from zmpgait.experiments.topspeed_band import censored_text, range_text
+
+        ours += f"; over the servo constants' joint posterior {range_text(band)}"
         why += f", {len(band['variants'])} robots of the posterior"
         if band.get("censored"):
-            why += " (censored: " + ", ".join(band["censored"]) + ")"
+            why += f" ({censored_text(band)})"
     why += preset_note
     if lo <= PAPER_TOP_SPEED <= hi:
         v = "agrees" if not band else "depends on the servo constants (455 is inside the band)"
@@ -394,11 +395,15 @@ def claims(data: dict[str, dict[str, Any]]) -> list[Claim]:
     return out
 
 
-def format_claims(items: list[Claim]) -> str:
-    """Markdown table of the claims."""
+def format_claims(items: list[Claim], smoke: bool = False) -> str:
+    """Markdown table of the claims; with ``smoke``, each verdict says it is a smoke run's."""
+    def esc(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    mark = " (smoke run, not a result)" if smoke else ""
     lines = ["| claim | paper | ours [95 % interval] | verdict |", "|---|---|---|---|"]
-    lines += [f"| {c.claim} | {c.paper} | {c.ours} | **{c.verdict}** ({c.why}) |"
-              for c in items]
+    lines += [f"| {esc(c.claim)} | {esc(c.paper)} | {esc(c.ours)} | **{esc(c.verdict)}**{mark} "
+              f"({esc(c.why)}) |" for c in items]
     return "\n".join(lines) + "\n"
 
 

@@ -19,6 +19,7 @@ from zmpgait.gait.presets import DEFAULT_PRESET, preset
 from zmpgait.gait.steer import Beacon, steered_trial
 from zmpgait.gait.zmp import ZmpTrot
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import atomic_file, check_targets, make_folder, write_text
 from zmpgait.measure.metrics import Metrics, MetricsConfig, measure
 from zmpgait.robot.ers7 import RobotDescription
 from zmpgait.sim.trace import Trace
@@ -115,16 +116,21 @@ def run_walk(gait: GaitParams, planner: str | None = None, trial: TrialConfig | 
                       tracking=tracking(out, gait, sim.robot, metrics))
 
 
+WALK_FILES = ("metrics.json", "gait.toml", "trace.npz", "walk.png")
+"""What :func:`write_walk` writes (``zmpgait walk --out``)."""
+
+
 def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
-    """Write metrics.json, gait.toml, trace.npz and walk.png into ``out_dir``."""
+    """Write metrics.json, gait.toml, trace.npz and walk.png into ``out_dir``
+    (each a new file; an entry that is a link is refused before anything is written)."""
     from zmpgait.experiments.figures import plot_walk
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(out_dir)
+    check_targets(out, WALK_FILES)
     files = []
     files.append(write_json(out / "metrics.json", result.summary(), indent=2))
     p = out / "gait.toml"
-    p.write_text(dump_gait(result.gait))
+    write_text(p, dump_gait(result.gait))
     files.append(p)
     p = out / "trace.npz"
     tr = result.trace
@@ -132,8 +138,9 @@ def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
         "t", "accel", "gyro", "head_gyro", "trunk_pos", "trunk_quat", "com", "contact",
         "contact_force", "contact_pos", "qpos", "ctrl", "cam_t", "cam_pose",
         "shank_contact", "shank_force", "shank_pos") if getattr(tr, k) is not None}
-    np.savez_compressed(p, **arrays, ramp_start=tr.ramp_start, walk_start=tr.walk_start,
-                        frame=tr.frame)
+    with atomic_file(p) as f:
+        np.savez_compressed(f, **arrays, ramp_start=tr.ramp_start, walk_start=tr.walk_start,
+                            frame=tr.frame)
     files.append(p)
     files.append(plot_walk(tr, result.metrics, out / "walk.png",
                            title=f"{result.gait.name} ({result.planner}):"))

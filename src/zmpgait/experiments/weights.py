@@ -41,6 +41,7 @@ from zmpgait.errors import ParameterError
 from zmpgait.evolution.config import EvolveConfig
 from zmpgait.experiments.learning import LearningConfig, run_learning
 from zmpgait.io.jsonio import write_json
+from zmpgait.io.safefs import write_text
 from zmpgait.measure.metrics import FitnessWeights
 
 WEIGHTINGS: dict[str, FitnessWeights | None] = {
@@ -172,7 +173,7 @@ def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False,
                        "population": cfg.population, "generations": cfg.generations},
             "weightings": rows}
     write_json(out / "weights.json", data)
-    (out / "weights.md").write_text(format_weights(data))
+    write_text(out / "weights.md", format_weights(data))
     from zmpgait.experiments.figures import plot_weights
 
     plot_weights(data, out / "weights.png")

@@ -57,6 +57,12 @@ def field_choices(cls: type) -> dict[str, Choices]:
             if "choices" in f.metadata}
 
 
+def shown(value: Any) -> str:
+    """``repr`` of a value for a one-line message, cut to 40 characters."""
+    text = repr(value)
+    return text if len(text) < 40 else f"{text[:20]}..."
+
+
 class _Group:
     """Mixin: validate every bounded field at construction (no overrides)."""
 
@@ -68,19 +74,18 @@ class _Group:
             where = f"{self.section}.{name}"
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ParameterError(
-                    f"{where} = {value!r} has type {type(value).__name__}; expected a number "
-                    f"in {b.describe()}"
+                    f"{where} = {shown(value)} has type {type(value).__name__}; expected a "
+                    f"number in {b.describe()}"
                 )
             if not (abs(value) < 1e300 and math.isfinite(value)) or not (
                     b.low <= value <= b.high):
-                shown = repr(value) if len(repr(value)) < 40 else f"{repr(value)[:20]}..."
                 raise ParameterError(
-                    f"{where} = {shown} is out of bounds; allowed {b.describe()}"
+                    f"{where} = {shown(value)} is out of bounds; allowed {b.describe()}"
                 )
             object.__setattr__(self, name, float(value))
         for name, c in field_choices(type(self)).items():
             value = getattr(self, name)
             if value not in c.options:
                 raise ParameterError(
-                    f"{self.section}.{name} = {value!r} is unknown; allowed: "
+                    f"{self.section}.{name} = {shown(value)} is unknown; allowed: "
                     + ", ".join(c.options))

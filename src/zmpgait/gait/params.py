@@ -22,6 +22,7 @@ from zmpgait.gait.fields import (
     choice,
     field_bounds,
     field_choices,
+    shown,
 )
 
 # re-exported: the gait modules' error type, and the field helpers
@@ -210,7 +211,7 @@ class ZmpParams:
 
     def __post_init__(self) -> None:
         if isinstance(self.degree, bool) or not isinstance(self.degree, int):
-            raise ParameterError(f"zmp.degree = {self.degree!r} must be an integer in "
+            raise ParameterError(f"zmp.degree = {shown(self.degree)} must be an integer in "
                                  f"[{ZMP_DEGREE[0]}, {ZMP_DEGREE[1]}]")
         if not ZMP_DEGREE[0] <= self.degree <= ZMP_DEGREE[1]:
             raise ParameterError(f"zmp.degree = {self.degree} is out of bounds; allowed "
@@ -218,11 +219,13 @@ class ZmpParams:
         for name in ("x_genes", "y_genes"):
             genes = getattr(self, name)
             if not isinstance(genes, list | tuple):
-                raise ParameterError(f"zmp.{name} = {genes!r} must be a list of numbers in [0, 1]")
+                raise ParameterError(f"zmp.{name} = {shown(genes)} must be a list of numbers in "
+                                     "[0, 1]")
             if not ZMP_SAMPLES[0] <= len(genes) <= ZMP_SAMPLES[1]:
                 raise ParameterError(
-                    f"zmp.{name} has {len(genes)} values; allowed {ZMP_SAMPLES[0]} to "
-                    f"{ZMP_SAMPLES[1]} (the number of ZMP samples m + 1)")
+                    f"zmp.{name} = {shown(genes)} has {len(genes)} values; allowed: a list "
+                    f"of {ZMP_SAMPLES[0]} to {ZMP_SAMPLES[1]} numbers in [0, 1] (the ZMP "
+                    "samples m + 1)")
             for i, g in enumerate(genes):
                 if isinstance(g, bool) or not isinstance(g, int | float) or not (
                         0.0 <= g <= 1.0 and math.isfinite(g)):
@@ -273,10 +276,10 @@ class GaitParams:
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNER_NAMES:
-            raise ParameterError(f"planner = {self.planner!r} is unknown; allowed: "
+            raise ParameterError(f"planner = {shown(self.planner)} is unknown; allowed: "
                                  + ", ".join(PLANNER_NAMES))
         if self.ik_limits not in IK_LIMITS:
-            raise ParameterError(f"ik_limits = {self.ik_limits!r} is unknown; allowed: "
+            raise ParameterError(f"ik_limits = {shown(self.ik_limits)} is unknown; allowed: "
                                  + ", ".join(IK_LIMITS))
 
     @property
@@ -375,6 +378,7 @@ class GaitParams:
 
 _GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus, "zmp": ZmpParams}
 _TOP_KEYS = ("name", "planner", "ik_limits")
+_TOP_CHOICES = {"planner": PLANNER_NAMES, "ik_limits": IK_LIMITS}
 
 _LEGACY: dict[str, dict[str, dict[str, object]]] = {
     # 0.1 key -> the keys it sets (None: the old value), and fixed companions
@@ -384,9 +388,12 @@ _LEGACY: dict[str, dict[str, dict[str, object]]] = {
 }
 
 
-def _upgrade(section: str, values: dict[str, Any]) -> dict[str, Any]:
-    """Translate the 0.1 keys of one table (see module doc)."""
+def _upgrade(section: str, values: dict[str, Any]) -> tuple[dict[str, Any], dict[str, str]]:
+    """Translate the 0.1 keys of one table (see module doc): the table in the
+    current keys, and each key set from a 0.1 key -> that key (so that a refusal
+    names the key the file holds)."""
     out = dict(values)
+    wrote: dict[str, str] = {}
     for old, new in _LEGACY.get(section, {}).items():
         if old not in out:
             continue
@@ -398,7 +405,18 @@ def _upgrade(section: str, values: dict[str, Any]) -> dict[str, Any]:
                 f"{section}.{old} now means " + ", ".join(
                     f"{section}.{k}" for k, v in new.items() if v is None) + ": keep one")
         out.update({k: value if v is None else v for k, v in new.items()})
-    return out
+        wrote.update({k: old for k, v in new.items() if v is None})
+    return out, wrote
+
+
+def _as_written(exc: ParameterError, section: str, wrote: dict[str, str]) -> ParameterError:
+    """``exc`` about a key set from a 0.1 key, reworded under the key the file holds."""
+    msg = str(exc)
+    for new, old in wrote.items():
+        if msg.startswith(f"{section}.{new} "):
+            return ParameterError(f"{section}.{old}{msg[len(section) + 1 + len(new):]} "
+                                  f"(zmpgait 0.1's key, read as {section}.{new})")
+    return exc
 
 
 def gait_from_dict(data: dict[str, Any], base: GaitParams | None = None) -> GaitParams:
@@ -415,18 +433,23 @@ def gait_from_dict(data: dict[str, Any], base: GaitParams | None = None) -> Gait
         values = data.get(section, {})
         if not isinstance(values, dict):
             raise ParameterError(f"{section} must be a table, got {values!r}")
-        values = _upgrade(section, values)
+        values, wrote = _upgrade(section, values)
         names = [f.name for f in dataclasses.fields(cls)]
         for key in values:
             if key not in names:
                 raise ParameterError(
                     f"unknown key {section}.{key!r}; allowed: {', '.join(names)}"
                 )
-        groups[section] = dataclasses.replace(getattr(base, section), **values)
+        try:
+            groups[section] = dataclasses.replace(getattr(base, section), **values)
+        except ParameterError as exc:
+            raise _as_written(exc, section, wrote) from None
     top = {}
     for key in _TOP_KEYS:
         value = data.get(key, getattr(base, key))
         if not isinstance(value, str):
-            raise ParameterError(f"{key} = {value!r} must be a string")
+            choices = _TOP_CHOICES.get(key)
+            raise ParameterError(f"{key} = {shown(value)} must be a string" + (
+                f"; allowed: {', '.join(choices)}" if choices else ""))
         top[key] = value
     return GaitParams(**top, **groups)

@@ -181,7 +181,14 @@ class ZmpTrot(KinematicTrot):
 
     def __init__(self, gait: GaitParams, robot: RobotDescription) -> None:
         super().__init__(gait, robot)
-        self.plan = self._make_plan()
+        self._infeasible: str | None = None
+        try:
+            self._plan = self._make_plan()
+        except InfeasibleGait as exc:
+            # refused where the plan is used (paw targets, the plan itself): a
+            # trial then says "infeasible: ..." as it does for the kinematic planner
+            self._infeasible = str(exc)
+            return
         tc = self.plan.t0 + self.plan.period * np.arange(4 * self.plan.n_half) / (
             4 * self.plan.n_half)
         self._omega = 2.0 * np.pi / self.plan.period
@@ -189,8 +196,21 @@ class ZmpTrot(KinematicTrot):
                                               * np.exp(-1j * self._omega * tc)))
 
     @property
+    def plan(self) -> ZmpPlan:
+        """The gait's ZMP plan (see module doc).
+
+        Raises:
+            InfeasibleGait: the plan cannot be made (the ZMP curve cannot be
+                fitted, or the standing posture is out of reach).
+        """
+        if self._infeasible is not None:
+            raise InfeasibleGait(self._infeasible)
+        return self._plan
+
+    @property
     def sway_command_gain(self) -> complex:
         """K: the factor on the lateral sway's fundamental as commanded (1: none)."""
+        self.plan  # noqa: B018 - refuses an infeasible gait
         mode = self.robot.sway_mode
         if not self.sway_compensation or mode is None:
             return 1.0 + 0.0j

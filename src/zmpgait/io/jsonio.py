@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -31,14 +30,12 @@ def dumps(obj: Any, **kw: Any) -> str:
 
 
 def atomic_write(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that a crash leaves old or new, never half."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Write ``text`` to ``path`` so that a crash leaves old or new, never half,
+    and nothing but ``path`` is touched (:func:`zmpgait.io.safefs.write_text`: a
+    temporary file of its own, never through a link)."""
+    from zmpgait.io.safefs import write_text
+
+    write_text(path, text)
 
 
 def write_json(path: str | Path, obj: dict[str, Any], indent: int = 1) -> Path:

@@ -13,41 +13,21 @@ from typing import Any
 import tomli_w
 
 from zmpgait.errors import ParameterError
+from zmpgait.io.readers import TOML_MAX, read_text
 
-MAX_BYTES = 1 << 20
+MAX_BYTES = TOML_MAX
 """Largest TOML file read [bytes]: this project's files are a few kB."""
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """Parse a TOML file; :class:`ParameterError` says ``what`` is missing or broken.
 
-    Only a regular file of at most :data:`MAX_BYTES` of UTF-8 text is read (a
-    FIFO, a device or a folder would hang or fail later); every way it can
-    fail is one line naming the file.
+    Only a regular file of at most :data:`MAX_BYTES` of UTF-8 text is read
+    (:func:`~zmpgait.io.readers.read_text`: a FIFO, a device or a folder is
+    refused without blocking); every way it can fail is one line naming the file.
     """
-    import stat
-
     path = Path(path)
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise ParameterError(f"{what} {path} does not exist") from None
-    except OSError as exc:
-        raise ParameterError(f"{what} {path} cannot be read ({exc.strerror})") from None
-    if not stat.S_ISREG(st.st_mode):
-        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
-        raise ParameterError(f"{what} {path} is {kind}; a TOML file is expected")
-    if st.st_size > MAX_BYTES:
-        raise ParameterError(f"{what} {path} is {st.st_size} bytes; at most {MAX_BYTES} "
-                             "are read (a TOML file of a few kB is expected)")
-    try:
-        with open(path, "rb") as f:
-            text = f.read(MAX_BYTES + 1).decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ParameterError(f"{what} {path} is not UTF-8 text (byte {exc.start}); a TOML "
-                             "file is expected") from None
-    except OSError as exc:
-        raise ParameterError(f"{what} {path} cannot be read ({exc.strerror})") from None
+    text = read_text(path, what, MAX_BYTES, expected="a TOML file")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -1,22 +1,28 @@
 """The model folder ``zmpgait model`` writes, laid out as in MuJoCo Menagerie.
 
-- ``robot.xml``: the robot alone (Menagerie's ``<robot>.xml``), with a
-  ``home`` keyframe: the standing pose a trial settles in.
-- ``scene.xml``: ``<include file="robot.xml"/>`` and the world only (floor,
+- ``ers7.xml``: the robot alone (Menagerie's ``<robot>.xml``), with a
+  ``home`` keyframe: the standing pose a trial settles in; its visual meshes
+  are files in ``assets/`` (``<compiler meshdir="assets"/>``).
+- ``scene.xml``: ``<include file="ers7.xml"/>`` and the world only (floor,
   light, sky, visual settings), with a ``<statistic>`` that frames the robot.
+- ``assets/``: the visual meshes, OBJ (:mod:`zmpgait.robot.meshes`).
+- ``ers7.png``: a thumbnail, the robot on white (:mod:`zmpgait.outputs.render.thumbnail`).
 - ``README.md``: what the model is, where its numbers come from, how to view it;
+- ``CHANGELOG.md``: the model's changes;
 - ``LICENSE``: zmpgait's (Apache-2.0).
 
-Both files are cut out of the one element the simulation compiles
+Both XML files are cut out of the one element the simulation compiles
 (:func:`zmpgait.sim.world.scene_mjcf`): the parts :func:`zmpgait.robot.mjcf.robot_mjcf`
-makes go to ``robot.xml`` (as the world set them: the casing's friction on the
+makes go to ``ers7.xml`` (as the world set them: the casing's friction on the
 carpet, the tracking camera on the trunk), everything else to ``scene.xml``;
-so the folder compiles to the simulation's model and cannot drift from it.
+the meshes the simulation carries inline are written to files with the same
+numbers; so the folder compiles to the simulation's model and cannot drift from it.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,16 +32,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zmpgait.gait.params import GaitParams, ParameterError
+from zmpgait.io.safefs import make_folder, write_bytes, write_text
 from zmpgait.robot.ers7 import JOINTS, LEGS, RobotDescription, ers7
+from zmpgait.robot.meshes import MESH_DIR, ers7_meshes, mesh_file
 from zmpgait.robot.mjcf import robot_mjcf, to_xml
 from zmpgait.sim.world import World, carpet, scene_mjcf
 
 HOME_KEY = "home"
 """Name of the standing keyframe."""
-ROBOT_FILE = "robot.xml"
+ROBOT_FILE = "ers7.xml"
 SCENE_FILE = "scene.xml"
 README_FILE = "README.md"
 LICENSE_FILE = "LICENSE"
+CHANGELOG_FILE = "CHANGELOG.md"
+THUMBNAIL_FILE = "ers7.png"
 
 
 def package_license() -> str | None:
@@ -58,11 +68,14 @@ def package_license() -> str | None:
 
 @dataclass(frozen=True)
 class ModelFolder:
-    """The three documents of a model folder, as text."""
+    """The documents of a model folder, as text; ``robot_inline`` is ``robot_xml``
+    with its meshes inline (the thumbnail's)."""
 
     robot_xml: str
     scene_xml: str
     readme: str
+    changelog: str
+    robot_inline: str
 
 
 def standing_pose(robot: RobotDescription | None = None, gait: GaitParams | None = None,
@@ -118,12 +131,14 @@ def split_scene(scene: ET.Element, robot: RobotDescription) -> tuple[ET.Element,
     """``(robot document, world document)`` of a scene element.
 
     The robot document holds the top-level sections :func:`robot_mjcf` makes
-    (compiler, option, default, actuator, sensor) and its bodies in the world
-    body, as they are in ``scene``; the world document holds the rest (visual,
-    asset, lights, floor, ...), after an ``<include>`` of the robot file.
+    (compiler, option, default, its asset of meshes and materials, actuator,
+    sensor) and its bodies in the world body, as they are in ``scene``; the
+    world document holds the rest (visual, the world's asset, lights, floor,
+    ...), after an ``<include>`` of the robot file.
     """
     own = robot_mjcf(robot)
     own_tags = {child.tag for child in own}
+    own_assets = {a.get("name") for a in own.iterfind("asset/*")}
     own_bodies = {b.get("name") for b in own.iterfind("worldbody/body")}
     robot_doc = ET.Element("mujoco", model=robot.name)
     world_doc = ET.Element("mujoco", model=f"{robot.name} scene")
@@ -137,6 +152,9 @@ def split_scene(scene: ET.Element, robot: RobotDescription) -> tuple[ET.Element,
                 (mine if is_robot else theirs).append(item)
             if len(theirs):
                 world_doc.append(theirs)
+        elif child.tag == "asset":
+            ours = all(a.get("name") in own_assets for a in child)
+            (robot_doc if ours else world_doc).append(child)
         elif child.tag in own_tags:
             robot_doc.append(child)
         else:
@@ -146,7 +164,7 @@ def split_scene(scene: ET.Element, robot: RobotDescription) -> tuple[ET.Element,
 
 def model_folder(robot: RobotDescription | None = None, world: World | None = None,
                  gait: GaitParams | None = None) -> ModelFolder:
-    """The texts of ``robot.xml``, ``scene.xml`` and ``README.md``.
+    """The texts of ``ers7.xml``, ``scene.xml``, ``README.md`` and ``CHANGELOG.md``.
 
     Raises:
         ParameterError: a world with sticks (the folder is the flat carpet).
@@ -169,13 +187,26 @@ def model_folder(robot: RobotDescription | None = None, world: World | None = No
             "src/zmpgait/robot/mjcf.py and src/zmpgait/sim/world.py; edit those, not this file. ")
     robot_doc.insert(0, ET.Comment(note))
     world_doc.insert(0, ET.Comment(note))
+    inline = to_xml(robot_doc)
+    compiler = robot_doc.find("compiler")
+    assert compiler is not None
+    compiler.set("meshdir", MESH_DIR)
+    for mesh in robot_doc.iterfind("asset/mesh"):  # the same numbers, from files
+        for key in ("vertex", "face"):
+            del mesh.attrib[key]
+        mesh.set("file", mesh_file(mesh.get("name", "")))
     robot_xml, scene_xml = to_xml(robot_doc) + "\n", to_xml(world_doc) + "\n"
-    return ModelFolder(robot_xml, scene_xml, _readme(robot, world, alone, qpos, center, extent))
+    return ModelFolder(robot_xml, scene_xml, _readme(robot, world, alone, qpos, center, extent),
+                       _changelog(), inline)
 
 
 def write_model_folder(out: str | Path, robot: RobotDescription | None = None,
-                       world: World | None = None) -> list[Path]:
-    """Write ``robot.xml``, ``scene.xml``, ``README.md`` and ``LICENSE`` into the folder ``out``.
+                       world: World | None = None, thumbnail: bool = True) -> list[Path]:
+    """Write ``ers7.xml``, ``scene.xml``, ``assets/``, ``README.md``, ``CHANGELOG.md``,
+    ``LICENSE`` and (``thumbnail``) ``ers7.png`` into the folder ``out``.
+
+    The thumbnail needs an offscreen OpenGL backend; where none works the rest
+    is written and a :class:`RuntimeWarning` says why the thumbnail is missing.
 
     Raises:
         ParameterError: ``out`` is an existing file.
@@ -184,21 +215,58 @@ def write_model_folder(out: str | Path, robot: RobotDescription | None = None,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out} is a file; a folder is expected")
+    robot = robot or ers7()
     folder = model_folder(robot, world)
     files = [(out / ROBOT_FILE, folder.robot_xml), (out / SCENE_FILE, folder.scene_xml),
-             (out / README_FILE, folder.readme)]
+             (out / README_FILE, folder.readme), (out / CHANGELOG_FILE, folder.changelog)]
+    files += [(out / MESH_DIR / mesh_file(name), mesh.obj_text())
+              for name, mesh in ers7_meshes(robot).items()]
     license_text = package_license()
     if license_text is not None:
         files.append((out / LICENSE_FILE, license_text))
     try:
         out.mkdir(parents=True, exist_ok=True)
+        make_folder(out / MESH_DIR)
         for path, text in files:
-            path.write_text(text, encoding="utf-8")
+            write_text(path, text)
     except OSError as exc:
         reason = exc.strerror or str(exc)
         raise OSError(f"cannot write the model folder {out}: {reason}"
                       + (f" ({exc.filename})" if exc.filename else "")) from None
-    return [path for path, _ in files]
+    written = [path for path, _ in files]
+    if thumbnail:
+        from zmpgait.outputs.render.thumbnail import render_thumbnail
+        from zmpgait.outputs.render.video import VideoError
+
+        try:
+            png = render_thumbnail(ET.fromstring(folder.robot_inline))
+        except VideoError as exc:
+            warnings.warn(f"no thumbnail {out / THUMBNAIL_FILE}: {exc}", RuntimeWarning,
+                          stacklevel=2)
+        else:
+            written.append(write_bytes(out / THUMBNAIL_FILE, png))
+    return written
+
+
+def _changelog() -> str:
+    """The model folder's CHANGELOG.md (Menagerie keeps one per model)."""
+    from zmpgait import __version__
+
+    return f"""\
+# Changelog
+
+All notable changes to this model are documented here.
+
+## zmpgait {__version__}
+
+- Visual meshes (`assets/*.obj`), generated by zmpgait from the ERS-7's
+  dimensions, replace the primitive visual shapes: rounded trunk, head with
+  its dark visor, muzzle and ears, tail, leg casings and paw pads. Collision
+  shapes, masses and every other physical property are unchanged.
+- Collision shapes and sites are in geom/site group 3, hidden in renders.
+- The folder is laid out as MuJoCo Menagerie lays one out: `{ROBOT_FILE}`
+  (formerly `robot.xml`), `scene.xml`, `assets/`, `{THUMBNAIL_FILE}`, this file.
+"""
 
 
 def _deg(rad: float) -> str:
@@ -231,6 +299,10 @@ def _readme(robot: RobotDescription, world: World, m: mujoco.MjModel, qpos: NDAr
 
 Requires MuJoCo 4.0.1 or later.
 
+<p float="left">
+  <img src="{THUMBNAIL_FILE}" width="400">
+</p>
+
 ## Overview
 
 This package contains a simplified robot description (MJCF) of the
@@ -242,18 +314,23 @@ model every zmpgait trial runs on.
 
 - 19 generalised coordinates: free joint `root` (7) and 12 leg joints;
   12 position actuators; total mass {total:.3f} kg.
-- Collision shapes are primitives (capsules, spheres, ellipsoids); the
-  trunk's collision shapes are in geom group 3 (hidden), a visual ellipsoid
-  (group 1) shows the body. There are no meshes.
+- Collision shapes are primitives (capsules, spheres, ellipsoids) in geom
+  group 3, hidden in renders (the viewer shows them with its group-3 toggle),
+  as are the sites. What renders show are visual meshes (group 1, no
+  collision, no mass): smooth shapes generated by zmpgait from the robot's
+  dimensions (`src/zmpgait/robot/meshes.py`), not Sony's or Webots' meshes.
 - Head, neck, tail and ears are held fixed (no joints).
 
 ## Files
 
-- `robot.xml`: the robot alone (in Menagerie's naming, `ers7.xml`): bodies,
-  joints, position actuators, sensors, the `track` camera on the trunk, and
-  the `home` keyframe. Its `casing` default class carries the casing's
+- `{ROBOT_FILE}`: the robot alone: bodies, joints, position actuators,
+  sensors, the `track` camera on the trunk, the visual materials and meshes,
+  and the `home` keyframe. Its `casing` default class carries the casing's
   friction on the carpet ({world.casing_friction:g}), a property of the scene.
-- `scene.xml`: includes `robot.xml` and adds the world: a carpet floor
+- `assets/`: the visual meshes (OBJ, metres, each in the frame of the body it hangs on).
+- `{THUMBNAIL_FILE}`: the robot in the `home` stand.
+- `{CHANGELOG_FILE}`: the model's changes.
+- `scene.xml`: includes `{ROBOT_FILE}` and adds the world: a carpet floor
   (sliding friction {world.friction:g} against the paws), a light, a sky, the
   visual settings, and `<statistic center="{_fmt(center)}" extent="{extent:g}"/>`
   so that the viewer frames the robot.

@@ -13,17 +13,12 @@ field are rendered (skipped, with a note, if no offscreen GL is available).
 
 from __future__ import annotations
 
-import base64
-import html
 import json
-import re
-import shutil
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from zmpgait.errors import ParameterError
-
-Block = tuple[str, Any]  # ("h2"|"p"|"table"|"img"|"video"|"code", content)
+from zmpgait.outputs.page import Block, write_page
 
 
 def _learning(d: Path) -> list[Block]:
@@ -151,32 +146,55 @@ def _videos(learning: Path, out: Path) -> list[Block]:
     return blocks
 
 
-def build_report(run_dirs: list[Path], out: Path, videos: bool = True) -> tuple[Path, Path]:
-    """Write report.md and report.html into ``out``; return their paths."""
+SMOKE_BANNER = ("Smoke run: every experiment at a tiny scale (a few trials per cell, one "
+                "generation) to test the pipeline. Its numbers and verdicts are not results; "
+                "`make paper` gives them.")
+"""The banner at the top of a report of ``zmpgait paper --scale smoke``."""
+
+
+def paper_scale(run_dirs: list[Path]) -> str | None:
+    """The scale (``paper`` or ``smoke``) recorded in the ``paper.json`` beside the folders."""
+    for d in run_dirs:
+        f = d.parent / "paper.json"
+        if f.is_file():
+            try:
+                scale = json.loads(f.read_text()).get("scale")
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+                continue
+            if isinstance(scale, str):
+                return scale
+    return None
+
+
+def experiment_blocks(run_dirs: list[Path], out: Path, videos: bool = True,
+                      scale: str | None = None) -> list[Block]:
+    """The report of experiment folders: the verdicts, then each experiment's section."""
     from zmpgait.experiments.verdicts import claims, claims_json, format_claims, gather
-    from zmpgait.io.jsonio import write_json
+    from zmpgait.io.jsonio import atomic_write, write_json
     from zmpgait.io.provenance import describe, provenance
 
-    for d in run_dirs:
-        if not any((d / f).exists() for f in KINDS):
-            raise ParameterError(f"{d} holds no experiment data (one of {', '.join(KINDS)})")
+    scale = scale or paper_scale(run_dirs)
+    smoke = scale == "smoke"
     out.mkdir(parents=True, exist_ok=True)
-    blocks: list[Block] = [("h1", "zmpgait: the paper's experiments in simulation"),
-                           ("p", f"Report made by {describe(provenance())}.")]
+    blocks: list[Block] = [("h1", "zmpgait: the paper's experiments in simulation")]
+    if smoke:
+        blocks.append(("banner", SMOKE_BANNER))
+    blocks.append(("p", f"Report made by {describe(provenance())}."))
     found_claims = claims(gather(run_dirs))
     if found_claims:
-        blocks += [("h2", "What agrees with the paper and what does not"),
-                   ("md", format_claims(found_claims))]
-        write_json(out / "verdicts.json", {"claims": claims_json(found_claims)})
-        (out / "verdicts.md").write_text(format_claims(found_claims))
+        table = format_claims(found_claims, smoke=smoke)
+        blocks += [("h2", "What agrees with the paper and what does not"), ("md", table)]
+        write_json(out / "verdicts.json", {"scale": scale or "unknown",
+                                           "claims": claims_json(found_claims)})
+        atomic_write(out / "verdicts.md", table)
     learning = None
     for d in run_dirs:
         for f in [f for f in KINDS if (d / f).exists()]:
             blocks += KINDS[f](d)
             data = json.loads((d / f).read_text())
-            blocks.append(("code", json.dumps(data.get("config", {
+            blocks.append(("code", ("configuration", json.dumps(data.get("config", {
                 k: data[k] for k in ("seeds", "population", "generations") if k in data}),
-                indent=1)))
+                indent=1))))
             if "provenance" in data:
                 blocks.append(("p", f"Data of {d.name}/{f} made by "
                                     f"{describe(data['provenance'])}."))
@@ -184,89 +202,60 @@ def build_report(run_dirs: list[Path], out: Path, videos: bool = True) -> tuple[
                 learning = d
     if videos and learning is not None:
         blocks += _videos(learning, out)
-    md, page = out / "report.md", out / "report.html"
-    md.write_text(_markdown(blocks, out))
-    page.write_text(_html(blocks))
-    return md, page
+    return blocks
 
 
-def _markdown(blocks: list[Block], out: Path) -> str:
-    lines: list[str] = []
-    for kind, c in blocks:
-        if kind in ("h1", "h2"):
-            lines += [("# " if kind == "h1" else "## ") + c, ""]
-        elif kind == "p":
-            lines += [c, ""]
-        elif kind == "md":
-            lines += [c.replace("## ", "### "), ""]
-        elif kind == "table":
-            lines += ["| " + " | ".join(c[0]) + " |", "|" + "---|" * len(c[0])]
-            lines += ["| " + " | ".join(r) + " |" for r in c[1:]] + [""]
-        elif kind == "img":
-            target = out / c.name if c.parent != out else c
-            if c.resolve() != target.resolve():
-                target = out / f"{c.parent.name}_{c.name}"
-                shutil.copyfile(c, target)
-            lines += [f"![{c.stem}]({target.name})", ""]
-        elif kind == "video":
-            path, caption = c
-            lines += [f"[{caption}]({path.name})", ""]
-        elif kind == "code":
-            lines += ["Configuration:", "", "```json", c, "```", ""]
-    return "\n".join(lines)
+def _expand(folder: Path) -> list[Path]:
+    """A paper folder (``paper.json``) stands for its experiment sub-folders."""
+    if (folder / "paper.json").is_file() and not any((folder / f).exists() for f in KINDS):
+        return [d for d in sorted(folder.iterdir())
+                if d.is_dir() and any((d / f).exists() for f in KINDS)]
+    return [folder]
 
 
-def _md_table_to_html(text: str) -> str:
-    out, rows = [], []
-    for line in text.splitlines() + [""]:
-        if line.startswith("|"):
-            cells = [re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", html.escape(x.strip()))
-                     for x in line.strip("|").split("|")]
-            if not all(set(x) <= {"-"} for x in cells):
-                rows.append(cells)
-            continue
-        if rows:
-            head, *body = rows
-            out.append("<table><tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>"
-                       + "".join("<tr>" + "".join(f"<td>{x}</td>" for x in r) + "</tr>"
-                                 for r in body) + "</table>")
-            rows = []
-        if line.startswith("## "):
-            out.append(f"<h3>{html.escape(line[3:])}</h3>")
-        elif line.strip():
-            out.append(f"<p>{html.escape(line)}</p>")
-    return "\n".join(out)
+def build_report(run_dirs: list[Path], out: Path | None = None, videos: bool = True,
+                 scale: str | None = None,
+                 log: Callable[[str], None] = lambda s: None) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` (self-contained) into ``out``; return them.
+
+    ``run_dirs`` are experiment folders (one report with the verdicts; a
+    ``zmpgait paper`` folder stands for its experiments), or one evolution run
+    folder, or one walk folder (:mod:`zmpgait.outputs.run_page`). ``out``
+    defaults to ``report/`` inside the one folder given, else ``runs/report``.
+
+    Raises:
+        ParameterError: a folder is none of these, or evolve/walk folders are mixed
+            with others.
+    """
+    from zmpgait.outputs.run_page import evolve_blocks, is_evolve_run, is_walk_folder, walk_blocks
+
+    if not run_dirs:
+        raise ParameterError("report: give at least one run or experiment folder")
+    for d in run_dirs:
+        if not d.is_dir():
+            raise ParameterError(f"{d} is not a folder")
+    single = [d for d in run_dirs if is_evolve_run(d) or is_walk_folder(d)]
+    if single and len(run_dirs) > 1:
+        raise ParameterError(f"{single[0]} is a run of its own: report it alone "
+                             "(one page per evolve or walk run)")
+    if out is None:
+        out = run_dirs[0] / "report" if len(run_dirs) == 1 else Path("runs/report")
+    if single:
+        d = single[0]
+        if is_evolve_run(d):
+            blocks, title = evolve_blocks(d, out, videos, log), f"zmpgait run {d.name}"
+        else:
+            blocks, title = walk_blocks(d, out, videos, log), f"zmpgait walk {d.name}"
+        return write_page(blocks, out, "report", title)
+    dirs = [e for d in run_dirs for e in _expand(d)]
+    for d in dirs:
+        if not any((d / f).exists() for f in KINDS):
+            raise ParameterError(
+                f"{d} is not a run: no experiment data (one of {', '.join(KINDS)}), no "
+                "evolve run (config.toml and generations.jsonl), no walk (metrics.json, "
+                "gait.toml, trace.npz)")
+    return write_page(experiment_blocks(dirs, out, videos, scale), out, "report",
+                      "zmpgait report")
 
 
-def _html(blocks: list[Block]) -> str:
-    body = []
-    for kind, c in blocks:
-        if kind in ("h1", "h2"):
-            body.append(f"<{kind}>{html.escape(c)}</{kind}>")
-        elif kind == "p":
-            body.append(f"<p>{html.escape(c)}</p>")
-        elif kind == "md":
-            body.append(_md_table_to_html(c))
-        elif kind == "table":
-            body.append(_md_table_to_html("\n".join("| " + " | ".join(r) + " |" for r in c)))
-        elif kind == "img":
-            data = base64.b64encode(c.read_bytes()).decode()
-            body.append(f'<img alt="{html.escape(c.stem)}" src="data:image/png;base64,{data}">')
-        elif kind == "video":
-            path, caption = c
-            data = base64.b64encode(path.read_bytes()).decode()
-            body.append(f"<figure><video controls loop muted src=\"data:video/mp4;base64,"
-                        f"{data}\"></video><figcaption>{html.escape(caption)}</figcaption>"
-                        "</figure>")
-        elif kind == "code":
-            body.append(f"<details><summary>configuration</summary><pre>{html.escape(c)}"
-                        "</pre></details>")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
-             "img,video{max-width:100%}table{border-collapse:collapse;margin:1em 0}"
-             "td,th{border:1px solid #bbb;padding:4px 8px}th{background:#eee}")
-    return (f"<!doctype html><html><head><meta charset=\"utf-8\"><title>zmpgait report"
-            f"</title><style>{style}</style></head><body>\n" + "\n".join(body)
-            + "\n</body></html>\n")
-
-
-__all__ = ["build_report"]
+__all__ = ["SMOKE_BANNER", "build_report", "experiment_blocks", "paper_scale"]

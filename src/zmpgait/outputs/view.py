@@ -3,9 +3,12 @@
 :func:`replay` is the loop: it poses the model at each recorded sample and
 hands the frame to the viewer at the sample's wall time; the viewer, the
 clock and the sleep are arguments, so that tests drive it headless.
-:func:`view` opens ``mujoco.viewer.launch_passive`` and runs it. The viewer
-needs a display: :func:`check_display` says so in one line where there is
-none (MuJoCo's viewer would end the process instead).
+:func:`view` opens ``mujoco.viewer.launch_passive`` with both side panels
+closed, the camera framing the robot (:func:`aim_camera`) and the videos'
+render settings (:mod:`zmpgait.outputs.render.look`: the sun follows the robot,
+shadows without acne), and runs it. The viewer needs a display:
+:func:`check_display` says so in one line where there is none (MuJoCo's viewer
+would end the process instead).
 """
 
 from __future__ import annotations
@@ -69,33 +72,37 @@ def check_display(env: Mapping[str, str] | None = None, platform: str | None = N
 def load_trace(path: str | Path) -> tuple[NDArray, NDArray]:
     """``(t, qpos)`` of a ``trace.npz`` written by ``zmpgait walk --out``.
 
+    Read by :func:`~zmpgait.sim.trace.read_trace_arrays` (a regular file of
+    at most 1 GiB, each array's header checked before it is loaded).
+
     Raises:
-        ParameterError: not a readable ``.npz``, or ``t``/``qpos`` missing.
+        ParameterError: not a readable ``.npz``, or ``t``/``qpos`` missing or
+            not a 1-D and a 2-D array of numbers.
     """
-    path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in ("t", "qpos") if k not in z.files]
-            if missing:
-                raise ParameterError(f"{path} has no {' or '.join(missing)} array; a "
-                                     "trace.npz of zmpgait walk --out holds both")
-            return np.asarray(z["t"], float), np.asarray(z["qpos"], float)
-    except FileNotFoundError:
-        raise ParameterError(f"trace {path} does not exist") from None
-    except (OSError, ValueError, EOFError) as exc:
-        if isinstance(exc, ParameterError):
-            raise
-        raise ParameterError(f"{path} is not a readable .npz trace (zmpgait walk --out "
-                             "writes one)") from None
+    from zmpgait.sim.trace import read_trace_arrays
+
+    arrays = read_trace_arrays(path, {"t": 1, "qpos": 2})
+    return arrays["t"], arrays["qpos"]
 
 
-def check_replay(model: mujoco.MjModel, t: NDArray, qpos: NDArray) -> tuple[NDArray, NDArray]:
-    """``(t, qpos)`` as float arrays, checked against ``model``.
+def check_replay(model: mujoco.MjModel, t: NDArray, qpos: NDArray,
+                 source: str | Path | None = None) -> tuple[NDArray, NDArray]:
+    """``(t, qpos)`` as float arrays, checked against ``model``; ``source``
+    (the trace file they came from) is named in a refusal.
 
     Raises:
         ParameterError: ``qpos`` is not ``(n, model.nq)``, ``t`` not ``(n,)``,
             times not finite and increasing, or no sample at all.
     """
+    try:
+        return _check_replay(model, t, qpos)
+    except ParameterError as exc:
+        if source is None:
+            raise
+        raise ParameterError(f"trace {source}: {exc}") from None
+
+
+def _check_replay(model: mujoco.MjModel, t: NDArray, qpos: NDArray) -> tuple[NDArray, NDArray]:
     t, qpos = np.asarray(t, float), np.asarray(qpos, float)
     if qpos.ndim != 2:
         raise ParameterError(f"qpos must be (samples, nq), got shape {qpos.shape}")
@@ -122,11 +129,13 @@ def _no_lock() -> Iterator[None]:
 def replay(model: mujoco.MjModel, data: mujoco.MjData, t: NDArray, qpos: NDArray, *,
            sync: Callable[[], Any], sleep: Callable[[float], Any], clock: Callable[[], float],
            is_running: Callable[[], bool], speed: float = 1.0, loop: bool = False,
-           lock: Callable[[], contextlib.AbstractContextManager] = _no_lock) -> int:
+           lock: Callable[[], contextlib.AbstractContextManager] = _no_lock,
+           follow: Callable[[mujoco.MjData], Any] | None = None) -> int:
     """Show sample ``k`` of ``qpos`` at wall time ``start + (t[k] - t[0]) / speed``.
 
     Each shown sample is set into ``data`` (``qpos``, ``time``; velocities
-    zero) under ``lock()``, ``mj_forward``-ed and handed over by ``sync()``.
+    zero) under ``lock()``, ``mj_forward``-ed, passed to ``follow`` (the sun
+    follower: it moves the lights) and handed over by ``sync()``.
     A sample whose successor is already due is skipped, so a slow viewer
     keeps the replay in real time rather than falling behind. ``loop``
     starts over after the last sample; the replay ends when ``is_running()``
@@ -159,22 +168,32 @@ def replay(model: mujoco.MjModel, data: mujoco.MjData, t: NDArray, qpos: NDArray
                 data.qvel[:] = 0.0
                 data.time = t[k]
                 mujoco.mj_forward(model, data)
+                if follow is not None:
+                    follow(data)
             sync()
             shown += 1
         if not loop or not is_running():
             return shown
 
 
-def _aim(cam: mujoco.MjvCamera, model: mujoco.MjModel, qpos: NDArray) -> None:
-    """Point the viewer's camera at the trunk, tracking it, robot-sized."""
+VIEW_AZIMUTH = 135.0
+"""[deg] the viewer's first camera: from the robot's left front."""
+VIEW_ELEVATION = -20.0
+"""[deg] looking down on the robot."""
+VIEW_DISTANCE = 1.0
+"""Camera distance in units of the robot's extent (the diagonal of the box around its
+shapes, :func:`zmpgait.outputs.export.statistic`): the robot fills about half of
+the window's height (MuJoCo's 45 deg field of view), all of it in view."""
+def aim_camera(cam: mujoco.MjvCamera, model: mujoco.MjModel, qpos: NDArray) -> None:
+    """Point ``cam`` at the robot in pose ``qpos``, tracking its trunk, framing it."""
     from zmpgait.outputs.export import statistic
 
     center, extent = statistic(model, qpos)
     cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     cam.trackbodyid = model.body("trunk").id
     cam.lookat[:] = center
-    cam.distance = 1.5 * extent
-    cam.azimuth, cam.elevation = 135.0, -20.0
+    cam.distance = VIEW_DISTANCE * extent
+    cam.azimuth, cam.elevation = VIEW_AZIMUTH, VIEW_ELEVATION
 
 
 def view(t: NDArray, qpos: NDArray, model: mujoco.MjModel | None = None, speed: float = 1.0,
@@ -196,23 +215,30 @@ def view(t: NDArray, qpos: NDArray, model: mujoco.MjModel | None = None, speed: 
         ParameterError: a trace that is not the model's (:func:`check_replay`).
         ViewerError: no display.
     """
+    from zmpgait.outputs.render.look import SunFollower, tune
     from zmpgait.sim.world import build_model
 
     model = model or build_model()
     t, qpos = check_replay(model, t, qpos)
     check_display()
+    # The videos' render settings, in metres (only model.vis and the lights: no
+    # physics): a larger shadow map's finer texels get less of MuJoCo's
+    # slope-scaled shadow bias and speckle the carpet again.
+    tune(model)
+    follow = SunFollower(model)
     try:
         import mujoco.viewer
 
-        handle = mujoco.viewer.launch_passive(model, data := mujoco.MjData(model))
+        handle = mujoco.viewer.launch_passive(model, data := mujoco.MjData(model),
+                                              show_left_ui=False, show_right_ui=False)
     except RuntimeError as exc:  # macOS without mjpython; no GLFW library
         raise ViewerError(f"cannot open mujoco.viewer: {exc}") from None
     with handle:
         with handle.lock():
-            _aim(handle.cam, model, qpos[0])
+            aim_camera(handle.cam, model, qpos[0])
         shown = replay(model, data, t, qpos, sync=handle.sync, sleep=time.sleep,
                        clock=time.perf_counter, is_running=handle.is_running, speed=speed,
-                       loop=loop, lock=handle.lock)
+                       loop=loop, lock=handle.lock, follow=follow)
         while handle.is_running():
             time.sleep(0.05)
     return shown

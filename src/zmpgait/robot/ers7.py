@@ -75,9 +75,6 @@ FOREARM_DOWN = 3 * MM
 on it [est: the contact's soft penetration plus the servos' sag under load]."""
 FOREARM = Shape(name="forearm", kind="ellipsoid", size=(20 * MM, 18.5 * MM, 36 * MM),
                 pos=(-5 * MM, 0.0, -40 * MM))
-# Knee housing, visual only [Wb BXFOREKNEE box 33 x 40 x 26 mm].
-FORE_KNEE = Shape(name="", kind="box", size=(13 * MM, 16.5 * MM, 20 * MM),
-                  pos=(0.0, 0.0, -9 * MM), collides=False)
 # Hind lower leg: Webots' shin box is 80 mm long and 35 mm thick, its centre
 # 29 mm below the knee [Wb BXHINDLEGLOWERLEG]; as a capsule of its half
 # thickness along the shank, ending 10 mm above the paw ball's bottom.
@@ -104,7 +101,7 @@ FORE = LegGeometry(
     thigh_mass=0.073,  # [Wb]
     shank_mass=0.073,  # [Wb]
     rotator_mass=0.050,  # J1 link [Wb]
-    casing=(FOREARM, FORE_KNEE),
+    casing=(FOREARM,),
     contact_points=(
         # The paw pad's tip, the point walk engines stand the leg on: Sony's
         # drawing (28.3, 71.5) mm in a shank frame at 30° [rUNSW fbPadCenterRaw],
@@ -146,11 +143,7 @@ TRUNK = TrunkModel(
               hidden=True),
         Shape(name="rump", kind="sphere", size=(62 * MM,), pos=(-61 * MM, 0.0, 2 * MM),
               hidden=True),
-        # What a render shows: an ellipsoid of the body mesh's extent, x -117..114,
-        # y +-50, z -53..60 mm [Wb BODY_MAIN], visual only.
-        Shape(name="", kind="ellipsoid", size=(115.5 * MM, 50 * MM, 56.5 * MM),
-              pos=(-1.5 * MM, 0.0, 3.5 * MM), collides=False),
-    ),
+    ),  # what renders show is zmpgait.robot.meshes' (the body mesh's extent [Wb BODY_MAIN])
     head_mass=0.19,  # [Wb]
     neck_mass=0.025,  # neck links [Wb]
     neck_pivot=(67.5 * MM, 0.0, 19.5 * MM),  # neck tilt pivot [Tk]
@@ -158,15 +151,9 @@ TRUNK = TrunkModel(
     head_shapes=(
         # Head: a capsule of radius 34 mm, 66 mm long, its axis pitched 17° from
         # the fore-aft axis [Wb BXHEAD_MIDDLE, rotation 2.8438 rad about x of a
-        # y-axis capsule]; ears as thin boxes 6 x 83 x 45 mm, visual [Wb BXEAR].
+        # y-axis capsule]. Visor, muzzle and ears are visual (zmpgait.robot.meshes).
         Shape(name="head", kind="capsule", size=(34 * MM,),
               fromto=(5 * MM, 0.0, -10 * MM, 63 * MM, 0.0, -28 * MM)),
-        Shape(name="", kind="box", size=(22 * MM, 3 * MM, 30 * MM),
-              pos=(-5 * MM, 38 * MM, 5 * MM), axisangle=(0, 1, 0, -0.5), collides=False,
-              dark=True),
-        Shape(name="", kind="box", size=(22 * MM, 3 * MM, 30 * MM),
-              pos=(-5 * MM, -38 * MM, 5 * MM), axisangle=(0, 1, 0, -0.5), collides=False,
-              dark=True),
     ),
     # Camera 81.06 forward and 14.6 below the second tilt axis [Tk].
     camera=(81.06 * MM, 0.0, -14.6 * MM),

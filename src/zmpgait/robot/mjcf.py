@@ -1,17 +1,22 @@
 """MJCF of the ERS-7, generated from a :class:`~zmpgait.robot.ers7.RobotDescription`.
 
-The robot is one ``<mujoco>`` document (``robot.xml``); the world it stands in
-(floor, lights) is added by :mod:`zmpgait.sim.world`. Names the rest of the code
-relies on:
+The robot is one ``<mujoco>`` document (``ers7.xml`` in the model folder); the
+world it stands in (floor, lights) is added by :mod:`zmpgait.sim.world`. Names
+the rest of the code relies on:
 
 - bodies ``trunk``, ``head``, ``{leg}_rotator``, ``{leg}_thigh``, ``{leg}_shank``;
 - joints ``root`` (free), ``{leg}_j1``, ``{leg}_j2``, ``{leg}_j3``;
 - actuators ``{leg}_j1`` ... in :data:`~zmpgait.robot.ers7.LEGS` x ``JOINTS`` order;
 - geoms ``{leg}_paw``, ``{leg}_forearm`` (fore) / ``{leg}_shin`` (hind),
-  ``trunk``, ``chest``, ``rump``, ``head``; visual-only shapes are in group 1;
-- sites ``{leg}_paw`` (the paw pad's tip), ``{leg}_forearm`` (fore legs: the
-  forearm casing's underside), ``{leg}_knee``, ``accelerometer``,
-  ``camera``, ``trunk_origin``;
+  ``trunk``, ``chest``, ``rump``, ``head``, ``{leg}_thigh``; all collision
+  shapes are in group 3, hidden in renders;
+- visual meshes (:mod:`zmpgait.robot.meshes`, group 1, no collision, no mass):
+  ``trunk_shell``, ``tail``, ``neck``, ``head_shell``, ``visor``, ``muzzle``,
+  ``ears``, ``{leg}_shoulder``, ``{leg}_thigh_shell``, ``{leg}_shank_shell``,
+  ``{leg}_pad``; their meshes and materials are inline in ``<asset>``;
+- sites (group 3, hidden in renders) ``{leg}_paw`` (the paw pad's tip),
+  ``{leg}_forearm`` (fore legs: the forearm casing's underside), ``{leg}_knee``,
+  ``accelerometer``, ``camera``, ``trunk_origin``;
 - sensors ``body_accel``, ``body_gyro``, ``trunk_pos``, ``trunk_quat``,
   ``head_gyro``, ``robot_com`` (whole-robot CoM, world frame),
   ``{leg}_contact`` (found, net force, centre of pressure of the whole leg),
@@ -28,6 +33,7 @@ import numpy as np
 
 from zmpgait.errors import ParameterError
 from zmpgait.robot.ers7 import JOINTS, LEGS, LegGeometry, RobotDescription, Shape, leg_side
+from zmpgait.robot.meshes import MATERIALS, mesh_texts, visual_parts
 from zmpgait.robot.sensors import ACCELEROMETER
 
 ROBOT_CONTYPE = 2
@@ -35,11 +41,12 @@ ROBOT_CONTYPE = 2
 WORLD_CONTYPE = 1
 """Collision bit of world geoms (floor, obstacles)."""
 VISUAL_GROUP = 1
-"""Geom group of visual-only shapes (no collision)."""
+"""Geom group of the visual meshes (no collision, no mass)."""
 CASING_CLASS = "casing"
 """Default class of the robot's collision shapes other than the paws."""
 HIDDEN_GROUP = 3
-"""Geom group of collision shapes that renders leave out (MuJoCo draws 0-2)."""
+"""Geom group of the collision shapes: renders leave them out (MuJoCo draws 0-2) and
+show the visual meshes instead; the viewer shows them with its group-3 toggle."""
 
 ACTUATOR_NAMES: tuple[str, ...] = tuple(f"{leg}_{j}" for leg in LEGS for j in JOINTS)
 
@@ -88,17 +95,50 @@ def _shape(body: ET.Element, shape: Shape, prefix: str, mirror: np.ndarray) -> E
     if shape.axisangle is not None:
         x, y, z, angle = shape.axisangle
         attrib["axisangle"] = _v((x * mirror[0], y, z * mirror[0], angle * mirror[1]))
-    if shape.collides:
-        attrib.update(contype=ROBOT_CONTYPE, conaffinity=WORLD_CONTYPE)
-        attrib["class"] = CASING_CLASS
-        if shape.hidden:
-            attrib["group"] = HIDDEN_GROUP
-    else:
-        attrib.update(contype=0, conaffinity=0, group=VISUAL_GROUP)
+    attrib.update(contype=ROBOT_CONTYPE, conaffinity=WORLD_CONTYPE, group=HIDDEN_GROUP)
+    attrib["class"] = CASING_CLASS
     return _sub(body, "geom", **attrib)
 
 
-def _leg(parent: ET.Element, robot: RobotDescription, leg: str) -> None:
+def _shapes(body: ET.Element, shapes: Iterable[Shape], prefix: str, mirror: np.ndarray) -> None:
+    """The collision shapes among ``shapes`` (visual ones are drawn by the meshes)."""
+    for shape in shapes:
+        if shape.collides:
+            _shape(body, shape, prefix, mirror)
+
+
+def _mesh_assets(robot: RobotDescription) -> ET.Element:
+    """``<asset>``: the visual materials and meshes, the meshes inline (vertex, face)."""
+    asset = ET.Element("asset")
+    for name, attrib in MATERIALS.items():
+        _sub(asset, "material", name=name, **attrib)
+    for name, (vertex, face) in mesh_texts(robot).items():
+        _sub(asset, "mesh", name=name, vertex=vertex, face=face)
+    return asset
+
+
+def _visual(body: ET.Element, name: str, mesh: str, material: str, pos: np.ndarray) -> None:
+    _sub(body, "geom", name=name, type="mesh", mesh=mesh, material=material, pos=_v(pos),
+         contype=0, conaffinity=0, group=VISUAL_GROUP, mass=0)
+
+
+def _visuals(robot: RobotDescription, bodies: dict[str, ET.Element]) -> None:
+    """The visual meshes on ``bodies`` (trunk, head, head_top, {leg}_rotator ...),
+    after each body's collision shapes, so that those keep their order."""
+    for part in visual_parts(robot):
+        kind, _, suffix = part.name.rpartition(":")
+        if not kind:
+            _visual(bodies[part.body], part.name, part.mesh, part.material,
+                    np.asarray(part.pos))
+            continue
+        for leg in LEGS:
+            if (kind == "fore") == (leg[1] == "f"):
+                mirror = np.array([1.0, leg_side(leg), 1.0])
+                _visual(bodies[f"{leg}_{part.body}"], f"{leg}_{suffix}", part.mesh,
+                        part.material, np.asarray(part.pos) * mirror)
+
+
+def _leg(parent: ET.Element, robot: RobotDescription, leg: str) -> dict[str, ET.Element]:
     geom: LegGeometry = robot.leg(leg)
     side = leg_side(leg)
     mirror = np.array([1.0, side, 1.0])
@@ -114,10 +154,6 @@ def _leg(parent: ET.Element, robot: RobotDescription, leg: str) -> None:
          diaginertia=_v(_rod_inertia(geom.rotator_mass, 0.02, 0.012)))
     _sub(rot, "joint", name=f"{leg}_j1", axis=_v((0, -geom.j1_sign, 0)),
          range=_v(lim[0]))
-    # Shoulder/hip: Webots' J1 cylinder, radius 32 mm [Wb BXFORELEG_J1], visual.
-    _sub(rot, "geom", type="cylinder", size="0.02 0.016", pos=_v((0, 0.012 * side, 0)),
-         axisangle="1 0 0 1.5708", contype=0, conaffinity=0, group=VISUAL_GROUP,
-         rgba=_DARK_RGBA, mass=0)
 
     thigh = _sub(rot, "body", name=f"{leg}_thigh", pos="0 0 0")
     _link_inertial(thigh, np.zeros(3), knee, geom.thigh_mass, 0.012)
@@ -125,22 +161,24 @@ def _leg(parent: ET.Element, robot: RobotDescription, leg: str) -> None:
     # Thigh: Webots' box is 33 x 28 mm across [Wb BXFORELEG_J2]: a capsule of radius 14 mm.
     _sub(thigh, "geom", name=f"{leg}_thigh", type="capsule", size="0.014",
          fromto=_v(np.concatenate([np.zeros(3), knee])), contype=ROBOT_CONTYPE,
-         conaffinity=WORLD_CONTYPE, rgba=_ROBOT_RGBA, mass=0, **{"class": CASING_CLASS})
+         conaffinity=WORLD_CONTYPE, group=HIDDEN_GROUP, rgba=_ROBOT_RGBA, mass=0,
+         **{"class": CASING_CLASS})
 
     shank = _sub(thigh, "body", name=f"{leg}_shank", pos=_v(knee))
     _link_inertial(shank, np.zeros(3), lower, geom.shank_mass, 0.010)
     _sub(shank, "joint", name=f"{leg}_j3", axis=_v((0, -geom.j3_sign, 0)), range=_v(lim[2]))
-    _sub(shank, "site", name=f"{leg}_knee", pos="0 0 0", size="0.004")
+    _sub(shank, "site", name=f"{leg}_knee", pos="0 0 0", size="0.004",
+             group=HIDDEN_GROUP)
     # Lower-leg casing (the forearm of the fore legs can rest on the ground,
     # the paper's point F0'), then the paw ball.
-    for shape in geom.casing:
-        _shape(shank, shape, f"{leg}_", mirror)
+    _shapes(shank, geom.casing, f"{leg}_", mirror)
     _sub(shank, "geom", name=f"{leg}_paw", type="sphere", size=f"{c.paw_radius:.12g}",
          pos=_v(lower), contype=ROBOT_CONTYPE, conaffinity=WORLD_CONTYPE,
-         rgba=_DARK_RGBA, mass=0)
+         group=HIDDEN_GROUP, rgba=_DARK_RGBA, mass=0)
     for name, point, _ in geom.contact_points:  # the points stance legs stand on
         _sub(shank, "site", name=f"{leg}_{name}", pos=_v(np.asarray(point) * mirror),
-             size="0.004")
+             size="0.004", group=HIDDEN_GROUP)
+    return {f"{leg}_rotator": rot, f"{leg}_thigh": thigh, f"{leg}_shank": shank}
 
 
 def robot_mjcf(robot: RobotDescription, timestep: float = 0.002) -> ET.Element:
@@ -170,6 +208,9 @@ def robot_mjcf(robot: RobotDescription, timestep: float = 0.002) -> ET.Element:
     # the floor, whose friction is the paws' [see zmpgait.sim.world].
     casing = _sub(default, "default", **{"class": CASING_CLASS})
     _sub(casing, "geom", priority=2)
+    # The meshes and materials right after <compiler>: ahead of any asset a world
+    # adds, as in a scene that includes this document first (zmpgait model).
+    root.insert(1, _mesh_assets(robot))
 
     world = _sub(root, "worldbody")
     trunk = _sub(world, "body", name="trunk", pos="0 0 0.2")
@@ -178,10 +219,10 @@ def robot_mjcf(robot: RobotDescription, timestep: float = 0.002) -> ET.Element:
     _sub(trunk, "inertial", pos=_v(t.com), mass=f"{t.mass:.12g}",
          diaginertia=_v((t.mass * (hy**2 + hz**2) / 3, t.mass * (hx**2 + hz**2) / 3,
                          t.mass * (hx**2 + hy**2) / 3)))  # solid box [shape]
-    for shape in t.shapes:
-        _shape(trunk, shape, "", np.ones(3))
-    _sub(trunk, "site", name="trunk_origin", pos="0 0 0", size="0.005")
-    _sub(trunk, "site", name="accelerometer", pos=_v(t.accelerometer), size="0.005")
+    _shapes(trunk, t.shapes, "", np.ones(3))
+    _sub(trunk, "site", name="trunk_origin", pos="0 0 0", size="0.005", group=HIDDEN_GROUP)
+    _sub(trunk, "site", name="accelerometer", pos=_v(t.accelerometer), size="0.005",
+         group=HIDDEN_GROUP)
 
     head = _sub(trunk, "body", name="head", pos=_v(t.neck_pivot))
     # Neck straight up (tilt 0, held); the head's shapes around the second tilt axis.
@@ -189,20 +230,14 @@ def robot_mjcf(robot: RobotDescription, timestep: float = 0.002) -> ET.Element:
     _sub(head, "inertial", pos=_v(top + np.array([0.03, 0, 0])),
          mass=f"{t.head_mass + t.neck_mass:.12g}",
          diaginertia="2e-4 2e-4 2e-4")  # ~0.2 kg in a 70 mm box [shape]
-    _sub(head, "geom", name="neck", type="capsule", size="0.0117",  # [Wb BXNECK]
-         fromto=_v([0, 0, 0, *top]), contype=0, conaffinity=0, group=VISUAL_GROUP,
-         rgba=_DARK_RGBA, mass=0)
     head_frame = _sub(head, "frame", pos=_v(top))
-    for shape in t.head_shapes:
-        _shape(head_frame, shape, "", np.ones(3))
-    _sub(head, "site", name="camera", pos=_v(top + np.asarray(t.camera)), size="0.005")
-    # Tail: Webots' two thin boxes (27 x 50 x 6 mm) [Wb], visual, raised backwards.
-    _sub(trunk, "geom", name="tail", type="box", size="0.0135 0.003 0.025",
-         pos=_v([t.tail_pivot[0] - 0.012, 0, t.tail_pivot[2] + 0.02]),
-         axisangle="0 1 0 -0.5", contype=0, conaffinity=0, group=VISUAL_GROUP,
-         rgba=_ROBOT_RGBA, mass=0)
+    _shapes(head_frame, t.head_shapes, "", np.ones(3))
+    _sub(head, "site", name="camera", pos=_v(top + np.asarray(t.camera)), size="0.005",
+         group=HIDDEN_GROUP)
+    bodies = {"trunk": trunk, "head": head, "head_top": head_frame}
     for leg in LEGS:
-        _leg(trunk, robot, leg)
+        bodies.update(_leg(trunk, robot, leg))
+    _visuals(robot, bodies)
 
     act = _sub(root, "actuator")
     for name in ACTUATOR_NAMES:

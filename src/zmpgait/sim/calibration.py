@@ -19,7 +19,6 @@ and the top-speed band use.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -267,13 +266,14 @@ def recorded_draws() -> tuple[dict[str, float], ...]:
 
 
 def _read(path: Path) -> dict:
-    try:
-        d = json.loads(path.read_text())
-    except OSError as exc:
-        raise ParameterError(f"calibration file {path}: cannot read it ({exc.strerror})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"calibration file {path} is not JSON: {exc}") from None
-    if not isinstance(d, dict) or not isinstance(d.get("constants"), dict):
+    """The object of a ``calibration.json`` (the hardened JSON reader: a regular
+    file of at most :data:`~zmpgait.io.readers.JSON_MAX` bytes), with its
+    ``constants`` object."""
+    from zmpgait.io.readers import read_json
+
+    d = read_json(path, "calibration file",
+                  expected="a calibration.json of `zmpgait calibrate`")
+    if not isinstance(d.get("constants"), dict):
         raise ParameterError(f"calibration file {path}: no 'constants' object (a "
                              "calibration.json of `zmpgait calibrate` has one)")
     return d

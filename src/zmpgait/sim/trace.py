@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -154,3 +155,21 @@ class Trace:
         """Body heading about world z [rad], ``(n,)``."""
         w, x, y, z = self.trunk_quat.T
         return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def read_trace_arrays(path: str | Path, arrays: dict[str, int]) -> dict[str, NDArray]:
+    """The arrays ``arrays`` (name -> number of dimensions) of a ``trace.npz``
+    (what ``zmpgait walk --out`` writes), as float64.
+
+    The hardened ``.npz`` reader (:func:`zmpgait.io.readers.read_npz`): a
+    regular file of at most :data:`~zmpgait.io.readers.TRACE_MAX` bytes, each
+    array's header checked (a plain number type, the dimensions asked for, the
+    size it claims the size it holds) before it is loaded; never a pickle.
+
+    Raises:
+        ParameterError: one line naming the file and what is wrong.
+    """
+    from zmpgait.io.readers import read_npz
+
+    return read_npz(path, "trace", arrays,
+                    expected="a trace.npz of zmpgait walk --out")

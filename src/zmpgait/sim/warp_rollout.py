@@ -92,8 +92,8 @@ class WarpSimulator(Simulator):
     Args:
         device: Warp device ("cuda:0", "cpu"); default: Warp's preferred one
             (a GPU when there is one).
-        Other arguments as for :class:`~zmpgait.sim.trial.Simulator`; ``nthread``
-        only sizes the (unused) C pool.
+        *args, **kwargs: as for :class:`~zmpgait.sim.trial.Simulator`; ``nthread``
+            only sizes the (unused) C pool.
     """
 
     def __init__(self, *args: Any, device: str | None = None, **kwargs: Any) -> None:

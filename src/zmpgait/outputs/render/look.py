@@ -11,6 +11,17 @@ coarse, jagged shadows. :func:`tune` sets them in metres instead, and
 small shadow map (``SHADOW_SIZE`` texels over ``2*SHADOW_CLIP``: 2 mm each)
 shadows the robot sharply wherever it walks.
 
+Shadow acne (the speckles a shadow map scatters over surfaces that should be
+lit) comes from the depth bias being too small for the map's precision.
+MuJoCo draws a directional light's shadow map over the *camera's* depth range
+``[znear, zfar]`` and biases it with a fixed ``glPolygonOffset`` in depth
+units, so the bias in metres grows with that range: at a 50 m far plane the
+carpet speckles in the corner of the shadow box nearest the sun (453 speckled
+pixels in an 800x800 top view of the robot on a 512-texel map; 0 from a 2 km
+far plane on). :data:`ZFAR` is therefore far beyond the carpet: the camera
+loses nothing (its depth precision is set by the near plane), and the bias,
+about a millimetre, leaves no visible gap under the paws.
+
 Software rendering (Mesa llvmpipe) pays for a shadow with a depth pass and a
 second pass of the whole scene, and for multisampling with every fragment
 four times: with 512 texels and no multisampling a 640x480 frame costs about
@@ -20,13 +31,17 @@ samples) on this scene.
 
 from __future__ import annotations
 
+import itertools
+
 import mujoco
 import numpy as np
 
 ZNEAR = 0.02
 """Camera near plane [m] (the tracking camera is 0.6 m from the robot)."""
-ZFAR = 50.0
-"""Camera far plane [m]: beyond the 40 m carpet; the sky box is drawn at 0.7 of it."""
+ZFAR = 5000.0
+"""Camera far plane [m], also the depth range of the sun's shadow map: far beyond the
+40 m carpet, so that MuJoCo's shadow bias clears the carpet of shadow acne (the
+module's docstring); the sky box is drawn at 0.7 of it."""
 SHADOW_CLIP = 0.5
 """Half-width [m] of the directional light's shadow box, centred on the robot."""
 SHADOW_SIZE = 512
@@ -53,7 +68,9 @@ def tune(model: mujoco.MjModel, width: int = 0, height: int = 0,
     """Set this module's render settings on ``model``, before its Renderer is made.
 
     Also widens the offscreen buffer to ``width`` x ``height`` [px] where the
-    model's ``<global offwidth offheight>`` are smaller.
+    model's ``<global offwidth offheight>`` are smaller. Only render settings
+    change (``model.vis``, the lights' shadow flags): a model
+    tuned so steps exactly as before.
     """
     g = model.vis.global_
     g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
@@ -68,16 +85,17 @@ def tune(model: mujoco.MjModel, width: int = 0, height: int = 0,
 
 
 class SoftShadows:
-    """A shadow under each of the robot's shapes, added to a rendered scene.
+    """A shadow under each of the robot's visible shapes, added to a rendered scene.
 
-    Each visible shape of the robot (the bodies under the root free joint)
-    casts a flat dark ellipse straight down onto the carpet, as wide as the
-    shape's bounding sphere and shrinking with its height (gone at
-    :data:`SOFT_FADE`); the ellipses are opaque, in the carpet's colour darkened
-    to :data:`SOFT_SHADE`, each a hair above the last, so that together they
-    draw one shadow outline at the cost of a few opaque shapes (translucent
-    ones would cost half a frame more in software). Call it after
-    ``Renderer.update_scene`` and before ``render``.
+    Each shape the renders draw (the visual meshes: geom groups 0-2 of the
+    bodies under the root free joint) casts a flat dark ellipse straight down
+    onto the carpet: the ellipse of the horizontal spread of the corners of the
+    shape's bounding box (so an elongated shape casts an elongated shadow along
+    its length), shrinking with its height (gone at :data:`SOFT_FADE`). The
+    ellipses are opaque, in the carpet's colour darkened to :data:`SOFT_SHADE`,
+    each a hair above the last, so that together they draw one shadow outline at
+    the cost of a few opaque shapes (translucent ones would cost half a frame
+    more in software). Call it after ``Renderer.update_scene`` and before ``render``.
     """
 
     def __init__(self, model: mujoco.MjModel, joint: str = "root") -> None:
@@ -85,20 +103,37 @@ class SoftShadows:
         root = int(model.jnt_bodyid[jid]) if jid >= 0 else min(1, model.nbody - 1)
         body = model.geom_bodyid
         self.geoms = np.flatnonzero((model.body_rootid[body] == root) & (body > 0)
-                                    & (model.geom_rgba[:, 3] > 0))
-        self.radius = 0.9 * model.geom_rbound[self.geoms]
-        self._mat = np.eye(3).ravel()
+                                    & (model.geom_rgba[:, 3] > 0) & (model.geom_group < 3))
+        box = model.geom_aabb[self.geoms]  # centre, half sizes in each geom's frame
+        signs = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
+        self._corners = box[:, None, :3] + signs[None] * box[:, None, 3:]
         self._rgba = np.array([*SOFT_SHADE, 1.0], np.float32)
 
+    def ellipses(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(centres (n, 2), semi-axes (n, 2), axes (n, 2, 2))`` [m] of the shadows:
+        centre and principal axes of each shape's box corners seen from above
+        (the box's half sizes for a level box), semi-axes scaled by the fade."""
+        rot = data.geom_xmat[self.geoms].reshape(-1, 3, 3)
+        pts = data.geom_xpos[self.geoms][:, None] + np.einsum("nij,nkj->nki", rot,
+                                                              self._corners)
+        xy = pts[..., :2]
+        centre = xy.mean(axis=1)
+        d = xy - centre[:, None]
+        var, axes = np.linalg.eigh(np.einsum("nki,nkj->nij", d, d) / len(self._corners[0]))
+        axes[:, :, 1] *= np.sign(np.linalg.det(axes))[:, None]  # a rotation, not a mirror
+        fade = np.clip(1.0 - data.geom_xpos[self.geoms, 2] / SOFT_FADE, 0.0, 1.0)
+        return centre, np.sqrt(np.maximum(var, 0.0)) * fade[:, None], axes
+
     def __call__(self, data: mujoco.MjData, scene: mujoco.MjvScene) -> None:
-        pos = data.geom_xpos[self.geoms]
-        size = self.radius * np.clip(1.0 - pos[:, 2] / SOFT_FADE, 0.0, 1.0)
-        for k, (p, r) in enumerate(zip(pos, size, strict=True)):
-            if r < 2e-3 or scene.ngeom >= scene.maxgeom:
+        centre, semi, axes = self.ellipses(data)
+        for k in range(len(centre)):
+            if semi[k].min() < 2e-3 or scene.ngeom >= scene.maxgeom:
                 continue
+            (ax, bx), (ay, by) = axes[k]  # columns: the principal directions
+            mat = np.array([ax, bx, 0.0, ay, by, 0.0, 0.0, 0.0, 1.0])
             mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-                                np.array([r, r, 1e-4]),
-                                np.array([p[0], p[1], 5e-4 + 2e-5 * k]), self._mat, self._rgba)
+                                np.array([semi[k, 0], semi[k, 1], 1e-4]),
+                                np.array([*centre[k], 5e-4 + 2e-5 * k]), mat, self._rgba)
             scene.ngeom += 1
 
 

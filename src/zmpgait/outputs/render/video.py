@@ -17,6 +17,7 @@ frame carries the trial time and the trunk's speed over the last
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -40,8 +41,18 @@ BACKENDS: dict[str, str] = {
 }
 
 
+def backend_order() -> list[str]:
+    """The offscreen OpenGL backends to try, in order: the one ``MUJOCO_GL``
+    names if it is one of :data:`BACKENDS`, else all of them (EGL first)."""
+    wanted = os.environ.get("MUJOCO_GL", "").lower()
+    return [wanted] if wanted in BACKENDS else list(BACKENDS)
+
+
 WORKER: list[str] = [sys.executable, "-m", "zmpgait.outputs.render.worker"]
 """Command of the child process that renders one job."""
+
+STOP_SIGNUMS = (int(signal.SIGHUP), int(signal.SIGINT), int(signal.SIGTERM))
+"""SIGHUP, SIGINT, SIGTERM: a render child that exits 128 + one of them was stopped."""
 
 SPEED_WINDOW = 0.5
 """The overlay's speed is the trunk's x displacement over this many seconds [s]."""
@@ -66,6 +77,8 @@ def check_video_path(path: str | Path) -> Path:
         raise VideoError(f"cannot write {path}: folder {folder} does not exist")
     if not folder.is_dir():
         raise VideoError(f"cannot write {path}: {folder} is not a folder")
+    if path.is_symlink():
+        raise VideoError(f"{path} is a symbolic link; zmpgait does not write through links")
     if path.is_dir():
         raise VideoError(f"cannot write {path}: it is a folder")
     if not os.access(folder, os.W_OK | os.X_OK):
@@ -134,7 +147,11 @@ class VideoJob:
             VideoError: rendering or encoding failed, or the job was cancelled.
             TimeoutError: still running after ``timeout`` seconds.
         """
-        self._thread.join(timeout)
+        try:
+            self._thread.join(timeout)
+        except BaseException:  # Ctrl-C or a stop signal: the video stops with the caller
+            self.cancel()
+            raise
         if self._thread.is_alive():
             raise TimeoutError(f"video {self.path} still rendering after {timeout} s")
         if self._error is not None:
@@ -181,6 +198,8 @@ class VideoJob:
                 return
             if self._cancelled:
                 raise VideoError(f"rendering {self.path} was cancelled")
+            if rc < 0 or rc - 128 in STOP_SIGNUMS:  # a stop of the process group
+                raise VideoError(f"rendering {self.path} was stopped by a signal")
             if rc in (CANNOT_WRITE, ENCODING_FAILED, BAD_SCENE):  # no backend does better
                 raise VideoError(last)
             errors.append(f"{backend}: {last} (needs the {BACKENDS[backend]})")
@@ -260,8 +279,7 @@ def start_video(scene_xml: str, t: NDArray, qpos: NDArray, path: str | Path,
         frame_v = trunk_speed(t, qpos[:, 0], frame_t)
     else:
         frame_v = np.zeros_like(frame_t)
-    wanted = os.environ.get("MUJOCO_GL", "").lower()
-    backends = [wanted] if wanted in BACKENDS else list(BACKENDS)
+    backends = backend_order()
     tmp = tempfile.TemporaryDirectory(prefix="zmpgait-video-")
     try:
         job = Path(tmp.name) / "job.npz"

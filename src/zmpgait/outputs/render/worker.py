@@ -15,15 +15,17 @@ bar) and, on failure, one line on stderr saying what failed. Exit codes:
 - 4 (:data:`CANNOT_WRITE`): OUT's folder cannot be written;
 - 5 (:data:`ENCODING_FAILED`): the encoder (ffmpeg) failed;
 - 6 (:data:`BAD_SCENE`): the scene's MJCF does not compile;
+- 128 + N: stopped by signal N (SIGTERM, SIGHUP, SIGINT), the partial file removed;
 - anything else: a crash (its traceback on stderr).
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 from pathlib import Path
+
+from zmpgait.io.safefs import replace, temp_beside
 
 NO_CONTEXT = 3
 CANNOT_WRITE = 4
@@ -58,13 +60,13 @@ def main(job_path: str, out_path: str) -> int:
     job = np.load(job_path)
     width, height = int(job["width"]), int(job["height"])
     out = Path(out_path)
-    tmp = out.with_name(f".{out.stem}.part{os.getpid()}{out.suffix}")
     try:
         model = mujoco.MjModel.from_xml_string(str(job["xml"]))
     except Exception as exc:
         return _fail(BAD_SCENE, f"the scene does not compile: {exc}")
-    try:  # before the context: a folder that cannot be written fails at once
-        tmp.open("wb").close()
+    try:  # before the context: a folder that cannot be written fails at once; the
+        # temporary file is a new one of this process's (O_EXCL, never through a link)
+        tmp = temp_beside(out, suffix=f".part{out.suffix}")
     except OSError as exc:
         return _cannot_write(out, exc)
     try:
@@ -127,16 +129,22 @@ def _render(job, model, data, renderer, follow, soft, out: Path, tmp: Path) -> i
         return _fail(ENCODING_FAILED, f"encoding {out} failed: "
                                       f"{type(writer_error).__name__}: {writer_error}")
     try:
-        os.replace(tmp, out)
+        replace(tmp, out)  # refuses a link at OUT: the link is the user's
     except OSError as exc:
         return _cannot_write(out, exc)
     return 0
 
 
-def _terminate(signum, frame):  # SIGTERM from VideoJob.cancel: clean up on the way out
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+
+
+def _terminate(signum, frame):  # SIGTERM from VideoJob.cancel, or a stop of the whole
+    for sig in STOP_SIGNALS:  # process group (Ctrl-C, a closed terminal): clean up, and
+        signal.signal(sig, signal.SIG_IGN)  # let no second signal cut the clean-up short
     raise SystemExit(128 + signum)
 
 
 if __name__ == "__main__":
-    signal.signal(signal.SIGTERM, _terminate)
+    for _sig in STOP_SIGNALS:
+        signal.signal(_sig, _terminate)
     sys.exit(main(sys.argv[1], sys.argv[2]))

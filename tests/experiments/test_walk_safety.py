@@ -1,0 +1,75 @@
+"""``zmpgait walk --out`` writes through no link, and a stop signal ends a walk
+cleanly (real links, real signals)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from zmpgait.experiments.walk import WALK_FILES, run_walk, write_walk
+from zmpgait.gait.presets import zmp_trot
+from zmpgait.io.safefs import UnsafeWrite
+from zmpgait.sim.trial import TrialConfig
+
+VICTIM = "the user's file\n"
+
+
+def test_walk_out_writes_through_no_link(tmp_path, sim):
+    result = run_walk(zmp_trot(), trial=TrialConfig(duration=0.5), sim=sim)
+    out = tmp_path / "out"
+    out.mkdir()
+    victims = {}
+    for name in WALK_FILES:  # the temporary names a writer could predict
+        for tmp in (f"{name}.tmp", f".{name}.tmp"):
+            victims[tmp] = tmp_path / f"victim-{tmp}"
+            victims[tmp].write_text(VICTIM)
+            (out / tmp).symlink_to(victims[tmp])
+    assert sorted(p.name for p in write_walk(result, out)) == sorted(WALK_FILES)
+    assert all(v.read_text() == VICTIM for v in victims.values())
+    assert all((out / n).is_file() and not (out / n).is_symlink() for n in WALK_FILES)
+    # an entry that is a link: refused, naming it, before anything is written
+    again = tmp_path / "again"
+    again.mkdir()
+    (again / "trace.npz").symlink_to(victims["trace.npz.tmp"])
+    with pytest.raises(UnsafeWrite) as e:
+        write_walk(result, again)
+    assert str(e.value) == (f"{again / 'trace.npz'} is a symbolic link; zmpgait does not "
+                            "write through links")
+    assert sorted(p.name for p in again.iterdir()) == ["trace.npz"]
+    assert victims["trace.npz.tmp"].read_text() == VICTIM
+
+
+def _handles_sigterm(pid: int) -> bool:
+    """Whether the process has its SIGTERM handler installed (from /proc)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
+    except OSError:
+        pass
+    return False
+
+
+@pytest.mark.e2e
+def test_sigterm_stops_a_walk_on_one_line(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "zmpgait.cli", "walk", "--duration", "60",
+                             "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while not _handles_sigterm(proc.pid) and time.time() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.3)  # into the command (a trial ends its C loop before it stops)
+        os.kill(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    assert err.strip() == "zmpgait: stopped by SIGTERM"
+    assert not out.exists()  # stopped before anything was written
