@@ -10,7 +10,7 @@ OUT    ?= runs/default
 # Editable install with the test extras, at the versions in constraints.txt (those
 # the documented numbers were measured with); reruns when either file changes.
 install: $(STAMP)
-$(STAMP): pyproject.toml constraints.txt
+$(STAMP): pyproject.toml constraints.txt setup.py src/zmpgait/envs/_gymnasium_hook.py
 	@$(MAKE) --no-print-directory system-deps
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
@@ -52,14 +52,16 @@ paper: install
 walk: install
 	$(BIN)/zmpgait walk
 
+# The test files run on $(WORKERS) workers (pytest-xdist), a file to a worker.
+WORKERS ?= 2
 test: install
 	$(BIN)/ruff check src tests
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(WORKERS) --dist loadfile
 
 # The developer loop: everything but the end-to-end runs (make test runs them too).
 test-fast: install
 	$(BIN)/ruff check src tests
-	$(BIN)/python -m pytest -q -m "not slow and not e2e"
+	$(BIN)/python -m pytest -q -n $(WORKERS) --dist loadfile -m "not slow and not e2e"
 
 test-slow: install
 	$(BIN)/python -m pytest -q -m slow

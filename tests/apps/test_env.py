@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -20,6 +21,7 @@ from zmpgait.gait.planners import make_planner  # noqa: E402
 from zmpgait.gait.presets import trot  # noqa: E402
 from zmpgait.sim.trial import TrialConfig  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[2]
 ACTION_NOT_NORMALISED = "For Box action spaces, we recommend using a symmetric and normalized"
 
 
@@ -204,26 +206,34 @@ def test_import_is_cheap_and_module_prefix_make_works():
     assert "zmpgait/ERS7Walk-v0 (30,)" in out.stdout
 
 
-def test_rgb_array_render():
-    code = ("import gymnasium, zmpgait.envs\n"
+def test_rgb_array_render_and_check_env_choose_their_backend():
+    # MUJOCO_GL unset, as on a headless machine: the env picks the videos' backend
+    # (EGL, then OSMesa) itself, for render() and for check_env's render check.
+    code = ("import gymnasium, warnings, zmpgait.envs\n"
+            "from gymnasium.utils.env_checker import check_env\n"
             "env = gymnasium.make('zmpgait/ERS7Walk-v0', render_mode='rgb_array', "
             "width=160, height=120)\n"
             "try:\n"
             "    env.reset(seed=0)\n"
             "except RuntimeError as exc:\n"
             "    assert 'offscreen rendering is not available' in str(exc), exc\n"
-            "    print('NO-GL')\n"
+            "    print('NO-GL', exc)\n"
             "    raise SystemExit(0)\n"
             "img = env.render()\n"
             "assert img.shape == (120, 160, 3) and img.dtype.name == 'uint8' and img.std() > 0\n"
             "env.close(); env.close()\n"
+            "with warnings.catch_warnings(record=True) as caught:\n"
+            "    warnings.simplefilter('always')\n"
+            "    check_env(gymnasium.make('zmpgait/ERS7Walk-v0', residual=True, "
+            "max_seconds=0.1).unwrapped)\n"
+            "assert not caught, [str(w.message) for w in caught]\n"
             "print('OK')\n")
-    gl = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60, env=gl)
+                         timeout=120, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     if "NO-GL" in out.stdout:
-        pytest.skip(f"no offscreen OpenGL ({gl['MUJOCO_GL']})")
+        pytest.skip(f"no offscreen OpenGL: {out.stdout[-300:]}")
     assert "OK" in out.stdout
 
 
@@ -279,3 +289,94 @@ def test_check_env_with_domain_randomisation():
 
     assert _check_env_messages(residual=True, max_seconds=1.0,
                                randomize=RandomizationConfig()) == []
+
+
+def test_normalised_action_maps_onto_the_modes_box():
+    lo, hi = ERS7WalkEnv().model.actuator_ctrlrange.T  # the joint limits [rad]
+    norm = ERS7WalkEnv(normalize_action=True, max_seconds=0.2)
+    raw = ERS7WalkEnv(max_seconds=0.2)
+    assert norm.action_space.shape == (12,)
+    assert np.all(norm.action_space.low == -1.0) and np.all(norm.action_space.high == 1.0)
+    norm.reset(seed=2)
+    for a, want in ((-1.0, lo), (1.0, hi), (0.0, (lo + hi) / 2), (5.0, hi)):  # 5: clipped
+        info = norm.step(np.full(12, a, np.float32))[4]
+        np.testing.assert_allclose(info["targets"], want, rtol=0, atol=1e-12)
+    # The same episode with mapped actions given to the unnormalised env.
+    rng = np.random.default_rng(7)
+    norm.reset(seed=3)
+    raw.reset(seed=3)
+    for a in rng.uniform(-1.0, 1.0, size=(20, 12)).astype(np.float32):
+        ra = raw.step(lo + (a.astype(np.float64) + 1.0) / 2.0 * (hi - lo))
+        na = norm.step(a)
+        np.testing.assert_allclose(na[4]["targets"], ra[4]["targets"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(na[0], ra[0], rtol=1e-5, atol=1e-4)
+    res_n = ERS7WalkEnv(residual=True, residual_bound=0.2, normalize_action=True)
+    res_r = ERS7WalkEnv(residual=True, residual_bound=0.2)
+    res_n.reset(seed=4)
+    res_r.reset(seed=4)
+    for a in rng.uniform(-1.0, 1.0, size=(10, 12)).astype(np.float32):
+        tn = res_n.step(a)[4]["targets"]
+        tr = res_r.step(0.2 * a.astype(np.float64))[4]["targets"]
+        np.testing.assert_array_equal(tn, tr)
+
+
+def test_check_env_normalised_joint_targets_warns_about_nothing():
+    assert _check_env_messages(max_seconds=0.2, normalize_action=True) == []
+
+
+def _venv_python():
+    exe = ROOT / ".venv" / "bin" / "python"
+    if not exe.exists():
+        pytest.skip(f"no {exe} (make install makes it)")
+    return exe
+
+
+def test_gym_make_without_importing_zmpgait_in_the_editable_install(tmp_path):
+    """The start-up hook of ``make install``'s editable install registers the id."""
+    exe = _venv_python()
+    if not list((ROOT / ".venv" / "lib").glob("python3*/site-packages/zmpgait-gymnasium.pth")):
+        pytest.fail(".venv lacks zmpgait-gymnasium.pth: reinstall (pip install -e .)")
+    code = ("import sys; assert 'gymnasium' not in sys.modules and 'zmpgait' not in sys.modules\n"
+            "import gymnasium as g\n"
+            "assert 'zmpgait' not in sys.modules  # registered, nothing imported\n"
+            "assert type(g.__spec__.loader).__name__ == 'SourceFileLoader'  # unhooked\n"
+            "e = g.make('zmpgait/ERS7Walk-v0', max_seconds=0.1)\n"
+            "print(e.spec.id, e.spec.entry_point, e.reset(seed=0)[0].shape)\n")
+    out = subprocess.run([str(exe), "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == [ENV_ID, "zmpgait.envs.ers7_walk:ERS7WalkEnv", "(30,)"]
+
+
+def test_the_hook_registers_what_zmpgait_envs_registers():
+    from zmpgait.envs import _gymnasium_hook as hook
+
+    assert hook.ENV_ID == ENV_ID
+    assert gymnasium.spec(ENV_ID).entry_point == hook.ENTRY_POINT
+    assert gymnasium.spec(ENV_ID).max_episode_steps is None
+
+
+def test_train_ppo_example_runs_briefly(tmp_path):
+    pytest.importorskip("stable_baselines3", reason="the zmpgait[rl] extra (stable-baselines3, "
+                        "torch) is not installed; it is not in make install's test extra")
+    import json
+
+    out = tmp_path / "ppo"
+    cmd = [sys.executable, str(ROOT / "examples" / "train_ppo.py"), "--out", str(out),
+           "--gait", "zmp-trot", "--steps", "256", "--eval-every", "128", "--n-steps", "64",
+           "--eval-episodes", "1", "--final-episodes", "2", "--max-seconds", "0.4"]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert (out / "curve.png").stat().st_size > 10_000 and (out / "policy.zip").exists()
+    res = json.loads((out / "curve.json").read_text())
+    assert res["env_steps"] == 256 and [e["env_steps"] for e in res["evals"]] == [0, 128, 256]
+    assert len(res["final"]["returns_mm"]) == 2 and len(res["train_episodes"]) >= 2
+    # The gait-alone returns are the env's own zero-residual episodes on those seeds.
+    env = ERS7WalkEnv(gait="zmp-trot", residual=True, normalize_action=True, max_seconds=0.4)
+    for seed, got in zip(res["final_seeds"], res["gait_alone"]["returns_mm"], strict=True):
+        env.reset(seed=seed)
+        total, done = 0.0, False
+        while not done:
+            _, r, term, trunc, _ = env.step(np.zeros(12, np.float32))
+            total, done = total + r, term or trunc
+        assert total == pytest.approx(got, rel=1e-12, abs=1e-9)

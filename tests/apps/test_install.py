@@ -23,6 +23,8 @@ def test_a_built_wheel_installs_and_walks_in_a_fresh_venv(tmp_path):
         names = z.namelist()
         meta = z.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "zmpgait/py.typed" in names
+    # The Gymnasium start-up hook (setup.py): registers the env id when gymnasium is imported.
+    assert {"zmpgait-gymnasium.pth", "_zmpgait_gymnasium.py"} <= set(names)
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     for field in ("License-Expression: Apache-2.0", "Description-Content-Type: text/markdown",
                   "Author: The zmpgait developers", "Classifier: Typing :: Typed",
@@ -31,7 +33,7 @@ def test_a_built_wheel_installs_and_walks_in_a_fresh_venv(tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q"]
-    subprocess.run([*pip, "-c", str(ROOT / "constraints.txt"), str(wheel)], check=True,
+    subprocess.run([*pip, "-c", str(ROOT / "constraints.txt"), f"{wheel}[gym]"], check=True,
                    capture_output=True, text=True)
     exe = venv / "bin" / "zmpgait"
     out = subprocess.run([str(exe), "--version"], capture_output=True, text=True, check=True,
@@ -44,3 +46,9 @@ def test_a_built_wheel_installs_and_walks_in_a_fresh_venv(tmp_path):
                             "import zmpgait; print(zmpgait.__file__)"], capture_output=True,
                            text=True, check=True, cwd=tmp_path).stdout
     assert str(venv) in where  # the installed copy, not the checkout
+    # gymnasium.make finds the id in a fresh interpreter with no import of zmpgait.
+    one_liner = ("import gymnasium as g; e = g.make('zmpgait/ERS7Walk-v0', max_seconds=0.1); "
+                 "print(e.spec.id, e.reset(seed=0)[0].shape)")
+    made = subprocess.run([str(venv / "bin" / "python"), "-c", one_liner], capture_output=True,
+                          text=True, check=True, cwd=tmp_path).stdout
+    assert made.split() == ["zmpgait/ERS7Walk-v0", "(30,)"]

@@ -557,3 +557,15 @@ def test_any_bytes_as_a_checkpoint_are_refused_on_one_line_or_resumed(tmp_path, 
         assert "\n" not in str(exc) and "checkpoint.json" in str(exc), str(exc)
     else:
         ev.lock.release()
+
+
+def test_runs_set_aside_by_force_are_not_listed_as_runs(tmp_path):
+    """A run `--force` put aside (its folder inside the new run) is not a run of its own."""
+    from zmpgait.evolution.runs import find_runs
+    from zmpgait.io.safefs import SET_ASIDE_PREFIX
+
+    for folder in (tmp_path / "run", tmp_path / "run" / f"{SET_ASIDE_PREFIX}1a2b"):
+        folder.mkdir(parents=True)
+        (folder / "config.toml").write_text('[run]\ngenome = "zmp"\n')
+        (folder / "generations.jsonl").write_text("")
+    assert [r.path for r in find_runs(tmp_path)] == [tmp_path / "run"]

@@ -1,15 +1,17 @@
 """Gymnasium environments of the simulated ERS-7 (docs/gym.md).
 
-Importing this package registers ``zmpgait/ERS7Walk-v0`` with Gymnasium; the
-environment's module (and MuJoCo) is imported only when one is made::
+An installed zmpgait registers ``zmpgait/ERS7Walk-v0`` whenever Gymnasium is
+imported (the start-up hook ``zmpgait.envs._gymnasium_hook``); importing
+this package registers it too. The environment's module (and MuJoCo) is
+imported only when one is made::
 
     import gymnasium
-    import zmpgait.envs  # registers the id
 
     env = gymnasium.make("zmpgait/ERS7Walk-v0", residual=True)
 
-or, without the explicit import, ``gymnasium.make("zmpgait.envs:zmpgait/ERS7Walk-v0")``.
-Gymnasium is the optional extra ``zmpgait[gym]``.
+Without the hook (``python -S``): ``import zmpgait.envs`` first, or
+``gymnasium.make("zmpgait.envs:zmpgait/ERS7Walk-v0")``. Gymnasium is the
+optional extra ``zmpgait[gym]``.
 """
 
 from __future__ import annotations

@@ -82,7 +82,8 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     joint limits; with ``residual=True`` a residual in
     ``[-residual_bound, residual_bound]`` [rad] added to the gait's planned
     targets of the frame (settle, ramp, walk as in a trial), the sum clipped
-    into the limits.
+    into the limits. With ``normalize_action=True`` the box is ``[-1, 1]``,
+    mapped affinely onto that range.
 
     Reward per frame: ``frame * (w_v v - w_δ δ - w_σ σ - w_μ μ)`` with the
     fitness terms taken per frame (forward speed v [mm/s], direction
@@ -107,6 +108,11 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             its v and δ are along the start heading.
         residual: actions are residuals on the gait's planned targets.
         residual_bound: bound of a residual [rad].
+        normalize_action: the action box is ``[-1, 1]^12``, mapped affinely
+            onto the mode's own box (the joint limits, or
+            ``±residual_bound``): ``-1`` is its low end, ``+1`` its high end;
+            entries outside ``[-1, 1]`` are clipped. ``info["targets"]`` holds
+            the joint targets applied, as without it.
         max_seconds: episode length [s] (truncation).
         settle, ramp: the residual mode's plan: standing time, then the time
             over which stride and lift grow to full [s] (a trial's defaults).
@@ -135,6 +141,7 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def __init__(self, gait: GaitParams | str = "trot", planner: str | None = None,
                  residual: bool = False, residual_bound: float = 0.1,
+                 normalize_action: bool = False,
                  max_seconds: float = 10.0, settle: float = 0.3, ramp: float = 1.0,
                  start_yaw_deg: float = 1.0, start_joint_deg: float = 0.5,
                  weights: FitnessWeights | None = None, fall_penalty: float = 500.0,
@@ -218,11 +225,17 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._n_cam = max(1, round(1.0 / (TrialConfig().camera_rate * self.frame)))
 
         if self.residual:
-            b = np.full(m.nu, self.residual_bound, dtype=np.float32)
-            self.action_space = spaces.Box(-b, b, dtype=np.float32)
+            lo, hi = np.full(m.nu, -self.residual_bound), np.full(m.nu, self.residual_bound)
         else:
-            self.action_space = spaces.Box(self._lo.astype(np.float32),
-                                           self._hi.astype(np.float32), dtype=np.float32)
+            lo, hi = self._lo, self._hi
+        self.normalize_action = bool(normalize_action)
+        # action = mid + half * normalised action: -1 -> lo, +1 -> hi [rad]
+        self._a_mid, self._a_half = (hi + lo) / 2.0, (hi - lo) / 2.0
+        if self.normalize_action:
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(m.nu,), dtype=np.float32)
+        else:
+            self.action_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
+                                           dtype=np.float32)
         bound = np.concatenate([np.full(m.nu, OBS_BOUNDS["angle"]),
                                 np.full(m.nu, OBS_BOUNDS["velocity"]),
                                 np.full(3, OBS_BOUNDS["accel"]),
@@ -320,6 +333,8 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"action must have shape ({self.model.nu},), got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError("action has NaN or infinite entries")
+        if self.normalize_action:
+            a = self._a_mid + self._a_half * np.clip(a, -1.0, 1.0)
         if self.residual:
             base = self.planned_targets[min(self._k, self.n_frames - 1)]
             a = base + np.clip(a, -self.residual_bound, self.residual_bound)
@@ -402,15 +417,10 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
             tune(self.model, width, height)  # the videos' look: no shadow artefacts, cheap
             self._sun = SunFollower(self.model)
-            try:
-                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
-            except Exception as exc:
-                raise RuntimeError(
-                    "offscreen rendering is not available: mujoco.Renderer failed "
-                    f"({type(exc).__name__}: {exc}). Set MUJOCO_GL=egl (Debian packages "
-                    "libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0) or MUJOCO_GL=osmesa "
-                    "(libosmesa6) before mujoco is first imported, or use render_mode=None."
-                ) from exc
+            from zmpgait.envs.offscreen import make_renderer
+
+            # The videos' backend choice (EGL, then OSMesa), not MuJoCo's GLFW default.
+            self._renderer = make_renderer(self.model, height, width)
         return self._renderer
 
     def render(self) -> NDArray[np.uint8] | None:

@@ -146,9 +146,9 @@ def find_runs(root: str | Path) -> list[RunInfo]:
     """Every run folder at or below ``root``, sorted by path.
 
     Folders that are not run folders (no ``config.toml`` beside a
-    ``generations.jsonl``) and the old runs ``--force`` set aside are skipped; a run folder whose files cannot be
-    read is listed as ``unreadable`` with the reason (:attr:`RunInfo.error`),
-    and the others are listed as ever.
+    ``generations.jsonl``) and the old runs ``--force`` set aside are skipped;
+    a run folder whose files cannot be read is listed as ``unreadable`` with
+    the reason (:attr:`RunInfo.error`), and the others are listed as ever.
     """
     from zmpgait.io.tomlio import read_toml
 
