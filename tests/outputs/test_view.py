@@ -338,3 +338,21 @@ def test_view_opens_with_both_panels_closed_and_the_robot_framed(monkeypatch):
     sun = model.light("sun").id
     com = opened["data"].subtree_com[model.body("trunk").id]
     assert np.linalg.norm(opened["data"].light_xpos[sun] - com) == pytest.approx(look.SUN_DISTANCE)
+
+
+def test_the_viewer_thread_is_waited_for_before_the_process_exits():
+    """A stop signal (or the window closed) ends view() only once mujoco.viewer's window
+    thread has finished its teardown: a daemon left drawing crashed GLFW at exit."""
+    import threading
+    import time
+
+    from zmpgait.outputs.view import VIEWER_THREAD, join_viewer_threads
+
+    def _launch_internal():
+        time.sleep(0.3)
+
+    th = threading.Thread(target=_launch_internal, daemon=True)
+    th.start()
+    assert th.name.endswith(VIEWER_THREAD)  # how Python names it, as launch_passive's
+    assert join_viewer_threads() == 1 and not th.is_alive()
+    assert join_viewer_threads() == 0

@@ -233,12 +233,36 @@ def view(t: NDArray, qpos: NDArray, model: mujoco.MjModel | None = None, speed: 
                                               show_left_ui=False, show_right_ui=False)
     except RuntimeError as exc:  # macOS without mjpython; no GLFW library
         raise ViewerError(f"cannot open mujoco.viewer: {exc}") from None
-    with handle:
-        with handle.lock():
-            aim_camera(handle.cam, model, qpos[0])
-        shown = replay(model, data, t, qpos, sync=handle.sync, sleep=time.sleep,
-                       clock=time.perf_counter, is_running=handle.is_running, speed=speed,
-                       loop=loop, lock=handle.lock, follow=follow)
-        while handle.is_running():
-            time.sleep(0.05)
+    try:
+        with handle:
+            with handle.lock():
+                aim_camera(handle.cam, model, qpos[0])
+            shown = replay(model, data, t, qpos, sync=handle.sync, sleep=time.sleep,
+                           clock=time.perf_counter, is_running=handle.is_running,
+                           speed=speed, loop=loop, lock=handle.lock, follow=follow)
+            while handle.is_running():
+                time.sleep(0.05)
+    finally:
+        join_viewer_threads()
     return shown
+
+
+VIEWER_THREAD = "(_launch_internal)"
+"""How the name of ``mujoco.viewer.launch_passive``'s window thread ends (Python names
+a thread after its target)."""
+
+
+def join_viewer_threads(timeout: float = 5.0) -> int:
+    """Wait up to ``timeout`` [s] for the viewer's window thread to finish closing.
+
+    The thread is a daemon: a process that exits while it still draws or tears
+    down its window (a stop signal, the window closed) can crash in GLFW's own
+    teardown. Returns the number of threads waited for.
+    """
+    import threading
+
+    threads = [th for th in threading.enumerate()
+               if th is not threading.current_thread() and th.name.endswith(VIEWER_THREAD)]
+    for th in threads:
+        th.join(timeout)
+    return len(threads)
