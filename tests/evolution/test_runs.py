@@ -569,3 +569,34 @@ def test_runs_set_aside_by_force_are_not_listed_as_runs(tmp_path):
         (folder / "config.toml").write_text('[run]\ngenome = "zmp"\n')
         (folder / "generations.jsonl").write_text("")
     assert [r.path for r in find_runs(tmp_path)] == [tmp_path / "run"]
+
+
+def test_a_pool_stuck_on_a_dead_workers_cut_message_is_made_to_break():
+    """A worker killed while it writes its result leaves the pool's reader waiting for
+    the rest of the message forever (a plan is more than a pipe holds): unstick feeds
+    the rest, the pool breaks, and the evaluator's usual restart takes over."""
+    import multiprocessing as mp
+    import struct
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from zmpgait.evolution.process import unstick
+
+    pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+    try:
+        job = pool.submit(time.sleep, 60)
+        while not pool._processes:
+            time.sleep(0.05)
+        # a message cut short: its header promises 100000 bytes, 10 come
+        os.write(pool._result_queue._writer.fileno(), struct.pack("!i", 100_000) + bytes(10))
+        time.sleep(0.5)
+        for proc in list(pool._processes.values()):
+            proc.kill()
+        time.sleep(1.5)
+        assert not job.done()  # stuck: the worker is dead and nothing says so
+        unstick(pool)
+        with pytest.raises(BrokenProcessPool):
+            job.result(timeout=30)
+    finally:
+        pool.shutdown(wait=True)

@@ -17,6 +17,7 @@ import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 from zmpgait.evolution.evaluate import (
     WORKER_RETRIES,
@@ -130,7 +131,7 @@ class ProcessEvaluator:
                 jobs, broken = {}, True
             for share, job in jobs.items():
                 try:
-                    done[share] = job.result()
+                    done[share] = self._result(job)
                 except BrokenProcessPool:
                     broken = True
             if not broken:
@@ -143,5 +144,54 @@ class ProcessEvaluator:
                           f"individuals {', '.join(lost)} of this round; the last checkpoint "
                           "is intact: continue with zmpgait evolve --resume RUN_DIR")
 
+    def _result(self, job: Any) -> Any:
+        """``job.result()``, and a pool that a worker's death left stuck made to break.
+
+        A worker killed while it writes a result (a plan is 135 kB, more than a
+        pipe holds) leaves the pool's result reader waiting for the rest of the
+        message forever, with the other workers idle. When a worker has died
+        and its job has not failed within :data:`STUCK_AFTER_S`, the rest of the
+        message is supplied as zeros: the reader cannot unpickle it and breaks
+        the pool, as any other worker death does (:func:`unstick`).
+        """
+        from concurrent.futures import wait
+
+        dead_since: float | None = None
+        while not wait([job], timeout=0.5).done:
+            if dead_since is None:
+                if any(proc.exitcode is not None
+                       for proc in list(getattr(self.pool, "_processes", {}).values())):
+                    dead_since = time.monotonic()
+            elif time.monotonic() - dead_since > STUCK_AFTER_S:
+                unstick(self.pool)
+                dead_since = float("inf")  # once
+        return job.result()
+
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+STUCK_AFTER_S = 5.0
+"""Time [s] a pool with a dead worker has to break by itself before :func:`unstick`."""
+
+
+def unstick(pool: ProcessPoolExecutor) -> None:
+    """Feed zeros into ``pool``'s result pipe (from a daemon thread) until its manager
+    thread, waiting for the rest of a dead worker's message, breaks the pool."""
+    writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if writer is None or manager is None:
+        return
+    fd = os.dup(writer.fileno())  # its own: the pool's may be closed and its number reused
+
+    def feed() -> None:
+        chunk = bytes(4096)
+        try:
+            while manager.is_alive():
+                os.write(fd, chunk)
+        except OSError:  # the reader is gone (EPIPE)
+            pass
+        finally:
+            os.close(fd)
+
+    threading.Thread(target=feed, name="unstick-pool", daemon=True).start()
