@@ -17,7 +17,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from zmpgait.errors import ParameterError
 from zmpgait.outputs.page import Block
 
 TERM_SYMBOLS = {"speed": "v", "direction_deviation": "δ", "accel_change": "σ",
@@ -41,21 +40,15 @@ def is_walk_folder(folder: Path) -> bool:
 
 
 def _json(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise ParameterError(f"{path} cannot be read as JSON ({type(exc).__name__}: {exc})"
-                             ) from None
-    if not isinstance(data, dict):
-        raise ParameterError(f"{path} holds {type(data).__name__}, not a JSON object")
-    return data
+    from zmpgait.io.readers import read_json
+
+    return read_json(path, "a JSON object")
 
 
 def _text(path: Path) -> str:
-    try:
-        return path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"{path} cannot be read as text ({exc})") from None
+    from zmpgait.io.readers import TOML_MAX, read_text
+
+    return read_text(path, "a text file", TOML_MAX)  # a gait or a config
 
 
 def _num(v: Any, fmt: str = ".1f", unit: str = "") -> str:
