@@ -30,6 +30,7 @@ from zmpgait.robot.ers7 import SERVO
 from zmpgait.sim.calibration import (
     CALIBRATED,
     CONSTANTS,
+    SIX_WALK_PRIORS,
     constant,
     current_value,
     load_bands,
@@ -67,7 +68,9 @@ def test_recorded_bands_are_the_robots_defaults():
 
 def _calibration_json(path, **change):
     d = {"constants": {b.name: {"value": b.value, "low": b.low, "high": b.high,
-                                "unit": b.unit} for b in CALIBRATED},
+                                "unit": b.unit,
+                                "prior": list(SIX_WALK_PRIORS.get(b.name, ())) or None}
+                       for b in CALIBRATED},
          "draws": list(recorded_draws())}
     for key, value in change.items():
         name, field = key.split("__")

@@ -10,7 +10,6 @@ import pytest
 from typer.testing import CliRunner
 
 from zmpgait.cli import app
-from zmpgait.experiments.calibrate import CalibrationConfig, identify
 from zmpgait.gait.calibration_set import (
     NORMAL_CYCLE,
     NORMAL_FORWARD,
@@ -61,38 +60,29 @@ def test_pad_friction_is_held_and_the_others_gridded():
         "gain_scale", "no_load_speed", "stall_torque", "casing_friction"]
 
 
-def test_leave_one_out_predicts_a_walk_from_the_others_posterior():
-    # two constants, walk figures known in closed form: walk k = c_k a b**p_k
-    cfg = CalibrationConfig()
-    cfg = type(cfg)(walks=tuple(w for w in cfg.walks if w.fitted)[:3], constants=tuple(
-        c for c in CONSTANTS if c.name in ("gain_scale", "no_load_speed")) + tuple(
-        c for c in CONSTANTS if c.held))
-    a, b = (np.array(c.grid) for c in cfg.constants[:2])
-    ga, gb = np.meshgrid(a, b, indexing="ij")
-    grid = np.column_stack([ga.ravel(), gb.ravel()])
-    truth = (math.sqrt(0.3 * 3.0), math.sqrt(8.0 * 64.0))  # the refined grid's centre
-    c = np.array([w.published for w in cfg.walks]) / (truth[0] * truth[1] ** np.array(
-        [0.5, 1.0, 0.0]))
-    figures = np.column_stack([c[k] * grid[:, 0] * grid[:, 1] ** p
-                               for k, p in enumerate((0.5, 1.0, 0.0))])
-    ident = identify(cfg, grid, figures)
-    post, loo = ident.joint, ident.loo
-    assert not ident.held and np.array_equal(ident.nominal, post.map)  # both identified
-    assert post.model_error == pytest.approx(0.0, abs=1e-9)  # an exact model
-    assert post.map[0] == pytest.approx(truth[0], rel=0.1)
-    assert post.map[1] == pytest.approx(truth[1], rel=0.1)
-    # without walk 0 the other two still pin both constants: walk 0 is predicted
-    pub = np.array([w.published for w in cfg.walks])
-    assert loo[0] == pytest.approx(pub[0], rel=0.05)
-
-
 @pytest.mark.e2e
 def test_calibrate_command_reports_walks_constants_and_correlations(tmp_path):
     res = runner.invoke(app, ["calibrate", "--quick", "--json", "--duration", "2",
                               "--out", str(tmp_path / "cal")])
     assert res.exit_code == 0, res.output
     d = json.loads(res.stdout.strip().splitlines()[-1])
-    assert len(d["walks"]) >= 5 and {w["role"] for w in d["walks"]} == {"fit", "held-out"}
+    assert d["wall_s"] > 0
+    # the tables: every PG22 table, fitted and held out, each point with its
+    # leave-one-out prediction, each peak beside the robot's
+    assert {t["role"] for t in d["tables"]} == {"fit", "held-out"} and len(d["tables"]) == 10
+    for t in d["tables"]:
+        assert {"robot", "walk", "direction", "role", "points", "peak_command_published",
+                "peak_command_simulated", "peak_published", "peak_simulated",
+                "peak_command_agrees", "peak_agrees", "falls_agree"} <= set(t)
+        assert t["walk"] == "pg22"
+        for p in t["points"]:
+            assert {"command", "published", "simulated", "loo"} <= set(p)
+        assert t["peak_published"] == max(p["published"] for p in t["points"])
+    s = d["tables_summary"]["all"]
+    assert s["points"] == sum(len(t["points"]) for t in d["tables"]) and s["tables"] == 10
+    assert d["fitted_rows"] == d["tables_summary"]["fit"]["points"] and d["design_points"] == 8
+    # the calibration set's walks: checks at the fit and the draws
+    assert len(d["walks"]) >= 5 and {w["role"] for w in d["walks"]} == {"check"}
     for w in d["walks"]:
         tag = "mm_s" if w["unit"] == "mm/s" else "deg_s"
         assert {"name", "source", "role", f"published_{tag}", f"simulated_{tag}",
@@ -105,19 +95,24 @@ def test_calibrate_command_reports_walks_constants_and_correlations(tmp_path):
         assert c["low"] <= c["high"] and isinstance(c["identified"], bool)
     corr = np.array(d["correlation"]["matrix"])
     assert corr.shape == (4, 4) and np.allclose(corr, corr.T) and np.allclose(np.diag(corr), 1)
-    assert len(d["draws"]) == 4 and set(d["draws"][0]) == {c.name for c in CONSTANTS}
+    assert len(d["draws"]) == 2 and set(d["draws"][0]) == {c.name for c in CONSTANTS}
     assert "fastest_stable_mm_s" in d and d["plausibility"]["skipped"]
     assert d["tolerance"] == TOLERANCE and d["loo_tolerance"] == LOO_TOLERANCE
     files = {p.name for p in (tmp_path / "cal").iterdir()}
-    assert files == {"calibration.json", "grid.csv", "calibration.png"}
+    assert files == {"calibration.json", "grid.csv", "calibration.png", "tables.png"}
     rows = (tmp_path / "cal" / "grid.csv").read_text().splitlines()
-    assert len(rows) == 1 + 16 and rows[0].startswith("gain_scale,")
+    assert len(rows) == 1 + 8 and rows[0].startswith("gain_scale,")
+    written = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert {k: written[k] for k in d if k != "wall_s"} == {
+        k: v for k, v in d.items() if k != "wall_s"}  # the file adds its provenance
     # identifying again from the written grid reproduces the run, to the last digit
     again = runner.invoke(app, ["calibrate", "--quick", "--json", "--duration", "2",
                                 "--grid", str(tmp_path / "cal" / "grid.csv"),
                                 "--out", str(tmp_path / "again")])
     assert again.exit_code == 0, again.output
-    assert json.loads(again.stdout.strip().splitlines()[-1]) == d
+    redo = json.loads(again.stdout.strip().splitlines()[-1])
+    assert {k: v for k, v in redo.items() if k != "wall_s"} == {
+        k: v for k, v in d.items() if k != "wall_s"}
     # a grid of other constants or walks is refused, naming what differs
     bad = tmp_path / "bad.csv"
     bad.write_text("gain_scale,x\n1,2\n")

@@ -79,52 +79,59 @@ def bench(
 @app.command()
 def calibrate(
     out: Annotated[Path, typer.Option(help="folder for calibration.json, grid.csv, "
-                                      "calibration.png")] = Path("runs/calibrate"),
+                                      "calibration.png, tables.png")] = Path("runs/calibrate"),
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     quick: Annotated[bool, typer.Option(
-        help="two grid values per constant, 3 s walks, 4 draws, no plausibility check (a "
-             "smoke run, not a calibration)")] = False,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+        help="the PG22 tables only, one stage of 8 points, 2 s walks, 2 draws, no "
+             "plausibility check (a smoke run, not a calibration)")] = False,
+    duration: Annotated[float, typer.Option(help="walking time per table row [s]")] = 4.0,
     check: Annotated[bool, typer.Option(
         "--check/--no-check", help="the plausibility check: the published walks' "
         "families at growing strides, checked for stability")] = True,
     grid: Annotated[Path | None, typer.Option(
-        help="an earlier run's grid.csv: identify from it instead of walking the grid "
-             "again (same constants, walks and duration)", dir_okay=False)] = None,
+        help="an earlier run's grid.csv: identify from its walked points instead of "
+             "walking the design again (same constants, tables and duration)",
+        dir_okay=False)] = None,
 ) -> None:
-    """Identify the servo and casing constants jointly from published real-robot walks.
+    """Identify the servo and casing constants jointly from rUNSWift's speed tables.
 
-    Walks the fitted walks of the calibration set, as published, on a full grid
-    of the unknown constants; computes their joint posterior (each constant's
-    fit, 5-95 % interval, whether the data identify it, their correlations);
-    predicts the held-out walks at the posterior's draws and each fitted walk
-    from the others (leave-one-out); strides the published walks out to find
-    the fastest stable gait the identified robot allows.
+    Walks every row of the fitted tables at the points of a coarse-to-fine
+    design over the unknown constants; computes their joint posterior on an
+    emulator of the walked figures (each constant's fit, 5-95 % interval,
+    whether the data identify it, their correlations); predicts each fitted
+    table from the other tables (leave one table out) and the held-out tables
+    at the posterior's draws; compares every table's peak and fall with the
+    robot's; strides the published walks out to find the fastest stable gait
+    the identified robot allows. Prints its own wall time.
     """
     import dataclasses as dc
+    import time
 
     from zmpgait.experiments.calibrate import CalibrationConfig, write_calibration
     from zmpgait.experiments.calibrate import calibrate as run_calibration
     from zmpgait.experiments.calibrate_format import format_calibration
+    from zmpgait.gait.tables import tables
 
     with user_errors():
         if not (0.5 <= duration <= 60):
             raise ParameterError(f"--duration = {duration:g} s; allowed: 0.5 to 60 s")
         cfg = CalibrationConfig(duration=duration)
         if quick:
-            cfg = dc.replace(cfg, constants=tuple(
-                dc.replace(c, grid=(c.grid[1], c.grid[-2])) if not c.held else c
-                for c in cfg.constants), duration=min(duration, 3.0), draws=4, refine=9)
+            cfg = dc.replace(cfg, tables=tuple(t for t in tables() if t.walk == "pg22"),
+                             stages=(8,), duration=min(duration, 2.0), walk_duration=2.0,
+                             draws=2, refine=7)
         if quick or not check:
             cfg = dc.replace(cfg, check=None)
-        n = math.prod(len(a.values) for a in cfg.axes)
         say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
-        typer.echo(f"calibrating on {sum(w.fitted for w in cfg.walks)} fitted and "
-                   f"{sum(not w.fitted for w in cfg.walks)} held-out walks, {n} grid "
-                   "points ...", err=True)
+        rows = cfg.rows
+        typer.echo(f"calibrating on {len(rows.published)} rows of {len(rows.tables)} "
+                   f"fitted tables, {sum(cfg.stages)} design points in {len(cfg.stages)} "
+                   "stages ...", err=True)
+        t0 = time.perf_counter()
         cal = run_calibration(cfg, progress=say, grid_file=grid)
         files = write_calibration(cal, out)
-    d = cal.as_dict()
+        wall = time.perf_counter() - t0
+    d = {**cal.as_dict(), "wall_s": round(wall, 1)}
     if json_out:
         typer.echo(strict_json(d))
         return

@@ -1,32 +1,34 @@
-"""``zmpgait calibrate``: the robot identified from published walks, checked on others.
+"""``zmpgait calibrate``: the robot identified from rUNSWift's speed tables, checked on others.
 
-1. **grid**: every fitted walk of the calibration set
-   (:func:`zmpgait.gait.calibration_set.calibration_set`) walked at every
-   point of the full grid of the identified constants
-   (:data:`zmpgait.sim.calibration.CONSTANTS`; ``grid.csv``, data first);
-2. **posterior**: the joint posterior of the constants
-   (:mod:`zmpgait.experiments.identification`): each constant's value (the posterior's
-   maximum), 5-95 % interval and whether the data identify it, their
-   correlation matrix, and joint draws;
-3. **walks**: every walk of the set simulated at the fit; each held-out walk
-   also at every draw (its prediction: the median over the draws, and their
-   5-95 % range); **leave-one-out**: each fitted walk predicted by the
-   posterior of the other fitted walks;
-4. **plausibility**: the fastest stable gait the identified robot allows
+1. **design**: the fitted tables' rows (:mod:`zmpgait.gait.tables`, 25 tables,
+   259 rows) walked at the points of a coarse-to-fine design over the
+   identified constants (:mod:`zmpgait.experiments.table_fit`; ``grid.csv``,
+   data first);
+2. **posterior**: the joint posterior of the constants on an emulator of the
+   walked figures (:mod:`zmpgait.experiments.identification`): each constant's
+   value (the posterior's maximum), 5-95 % interval and whether the data
+   identify it, their correlation matrix, and joint draws; each fitted table
+   predicted by the others' posterior (leave one table out);
+3. **tables**: every table walked at the fit, each held-out table also at every
+   draw (its prediction: the median over the draws, and their 5-95 % range),
+   each table's simulated peak and fall beside the robot's;
+4. **walks**: the calibration set's walks (:func:`zmpgait.gait.calibration_set
+   .calibration_set`, figures averaged over robots, the PG31 and Tekkotsu walks
+   as their presets stand) at the fit and the draws: checks, not fitted;
+5. **plausibility**: the fastest stable gait the identified robot allows
    among the published walks' own families, each walked at growing strides
    with the stability check (:func:`zmpgait.evolution.check.check_gait`),
    beside the fastest published walk.
 
-Each walk is compared in its own quantity: the speed along the walked path
-for the forward walks (they were timed walking at a beacon, steered), the
-speed to the left for a side-stepping walk, the turn rate for a turning one.
+Each row is compared in its own quantity: the speed along the walked path
+forward and backward, the speed to the side, the turn rate
+(:data:`zmpgait.experiments.table_walks.QUANTITY`).
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -38,12 +40,24 @@ from numpy.typing import NDArray
 
 from zmpgait.errors import ParameterError
 from zmpgait.evolution.check import CheckConfig, check_gait
-from zmpgait.experiments.identification import Axis, Emulator, Posterior, posterior
+from zmpgait.experiments.identification import Axis
+from zmpgait.experiments.table_fit import (
+    STAGES,
+    Rows,
+    TableFit,
+    check_emulator,
+    identify_tables,
+    run_design,
+    tables_report,
+    walk_rows,
+)
+from zmpgait.experiments.table_walks import TableResult, builder_of, simulate_tables
 from zmpgait.gait.calibration_set import CalibrationWalk, calibration_set
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import runswift_fastforward_raw, runswift_normal_raw
 from zmpgait.gait.steer import Beacon, steered_trial
+from zmpgait.gait.tables import Table, tables
 from zmpgait.measure.metrics import MetricsConfig, measure
 from zmpgait.sim.calibration import (
     CONSTANTS,
@@ -72,21 +86,30 @@ class CalibrationConfig:
     """What a calibration runs.
 
     Attributes:
-        walks: the calibration set.
-        constants: the constants (grids; a one-value grid is held).
-        duration: walking time per trial [s].
+        walks: the calibration set (checks at the fit and the draws).
+        constants: the constants (a one-value grid is held; the others' grid
+            spans their prior).
+        tables: the speed tables (those with role ``fit`` and a built walk are
+            fitted, the ``held-out`` ones predicted).
+        duration: walking time per table row [s].
+        walk_duration: walking time per walk of the calibration set [s].
         nthread: rollout threads (None: all cores).
+        stages: points walked per stage of the design
+            (:data:`zmpgait.experiments.table_fit.STAGES`).
         refine: points per axis of the posterior's refined grid.
-        draws: joint posterior draws (the held-out walks' predictions, the
+        draws: joint posterior draws (the held-out tables' predictions, the
             randomisation and the top-speed band).
         check: the stability check of the plausibility step (None: skipped).
     """
 
     walks: tuple[CalibrationWalk, ...] = field(default_factory=calibration_set)
     constants: tuple[Constant, ...] = CONSTANTS
-    duration: float = 10.0
+    tables: tuple[Table, ...] = field(default_factory=tables)
+    duration: float = 4.0
+    walk_duration: float = 10.0
     nthread: int | None = None
-    refine: int = 33
+    stages: tuple[int, ...] = STAGES
+    refine: int = 17
     draws: int = 16
     check: CheckConfig | None = field(default_factory=CheckConfig)
 
@@ -97,6 +120,16 @@ class CalibrationConfig:
     @property
     def held(self) -> dict[str, float]:
         return {c.name: c.grid[0] for c in self.constants if c.held}
+
+    @property
+    def rows(self) -> Rows:
+        """The fitted rows."""
+        return Rows.of([t for t in self.tables if t.role == "fit"])
+
+    def values(self, point: NDArray) -> dict[str, float]:
+        """A point of the axes as constant values, the held ones added."""
+        return {**{a.name: float(v) for a, v in zip(self.axes, point, strict=True)},
+                **self.held}
 
 
 def figure(walk: CalibrationWalk, sim: Simulator, gait: GaitParams,
@@ -148,32 +181,26 @@ class Calibration:
     """The outcome of :func:`calibrate`."""
 
     cfg: CalibrationConfig
-    grid: NDArray  # (n_points, n_axes)
-    figures: NDArray  # (n_points, n_fit)
-    ident: Identification
+    fit: TableFit
     draws: NDArray  # (n_draws, n_axes)
-    at_fit: NDArray  # (n_walks,) every walk at the fit
-    at_draws: NDArray  # (n_draws, n_walks): held-out walks (NaN for fitted ones)
-    loo: NDArray  # (n_walks,)
+    tables_at_fit: list[TableResult]  # every table at the fit
+    held_out_at_draws: dict[int, NDArray]  # table index -> (n_draws, n_points)
+    at_fit: NDArray  # (n_walks,) the set's walks at the fit
+    at_draws: NDArray  # (n_draws, n_walks)
     steered: NDArray  # (n_walks,) forward walks at the fit, steered at a beacon
     plausibility: dict[str, Any] = field(default_factory=dict)
     held_sensitivity: dict[str, Any] = field(default_factory=dict)
 
-    @property
-    def fit_mask(self) -> NDArray[np.bool_]:
-        return np.array([w.fitted for w in self.cfg.walks])
-
-    def values(self, point: NDArray) -> dict[str, float]:
-        """A point of the axes as constant values, the held ones added."""
-        return {**{a.name: float(v) for a, v in zip(self.cfg.axes, point, strict=True)},
-                **self.cfg.held}
-
     def as_dict(self) -> dict[str, Any]:
+        cfg, fit = self.cfg, self.fit
         walks = []
-        for k, w in enumerate(self.cfg.walks):
-            sim, loo = float(self.at_fit[k]), float(self.loo[k])
+        for k, w in enumerate(cfg.walks):
+            sim = float(self.at_fit[k])
+            d = self.at_draws[:, k]
+            d = d[np.isfinite(d)]
+            loo = float(np.median(d)) if d.size else math.nan
             row: dict[str, Any] = {
-                "name": w.name, "role": w.role, "quantity": w.quantity, "unit": w.unit,
+                "name": w.name, "role": "check", "quantity": w.quantity, "unit": w.unit,
                 "published": round(w.published, 1), "published_error": round(w.error, 4),
                 "simulated": _round(sim), "loo": _round(loo),
                 "error": _round(sim / w.published - 1, 3),
@@ -181,29 +208,25 @@ class Calibration:
                 "steered_mm_s": _round(float(self.steered[k])),
                 "within_15pct": bool(abs(sim / w.published - 1) <= TOLERANCE),
                 "loo_within_20pct": bool(abs(loo / w.published - 1) <= LOO_TOLERANCE),
+                "draws_range": ([_round(float(np.quantile(d, 0.05))),
+                                 _round(float(np.quantile(d, 0.95)))] if d.size else None),
+                "draws_fell": int(np.sum(~np.isfinite(self.at_draws[:, k]))),
                 "source": w.source, "note": w.note, "assumed": list(w.assumed)}
-            if not w.fitted:
-                d = self.at_draws[:, k]
-                d = d[np.isfinite(d)]
-                row["draws_range"] = ([_round(float(np.quantile(d, 0.05))),
-                                       _round(float(np.quantile(d, 0.95)))] if d.size
-                                      else None)
-                row["draws_fell"] = int(np.sum(~np.isfinite(self.at_draws[:, k])))
             tag = "mm_s" if w.unit == "mm/s" else "deg_s"
             for key in ("published", "simulated", "loo"):
                 row[f"{key}_{tag}"] = row[key]
             walks.append(row)
-        joint, cond = self.ident.joint, self.ident.conditional
+        joint, cond = fit.joint, fit.conditional
         q = joint.quantiles((0.05, 0.5, 0.95))
         qc = cond.quantiles((0.05, 0.95))
         ident = joint.identified()
         constants: dict[str, Any] = {}
-        for j, a in enumerate(self.cfg.axes):
-            c = next(c for c in self.cfg.constants if c.name == a.name)
+        for j, a in enumerate(cfg.axes):
+            c = next(c for c in cfg.constants if c.name == a.name)
             lo_open, hi_open = prior_ends(a.name, float(q[j, 0]), float(q[j, 2]))
-            held = j in self.ident.held
+            held = j in fit.held
             constants[a.name] = {
-                "value": _round(float(self.ident.nominal[j]), 4),
+                "value": _round(float(fit.nominal[j]), 4),
                 "median": _round(float(q[j, 1]), 4),
                 "low": _round(float(q[j, 0]), 4), "high": _round(float(q[j, 2]), 4),
                 "unit": c.unit, "identified": bool(ident[j]), "held": held,
@@ -216,64 +239,78 @@ class Calibration:
                 "low_open": lo_open, "high_open": hi_open,
                 "prior": [a.values[0], a.values[-1]], "scale": "log" if a.log else "linear",
                 "basis": c.basis, "hold_basis": c.hold_basis if held else ""}
-        for c in self.cfg.constants:
+        for c in cfg.constants:
             if c.held:
                 constants[c.name] = {
                     "value": c.grid[0], "median": c.grid[0], "low": c.grid[0],
                     "high": c.grid[0], "unit": c.unit, "identified": False, "held": True,
-                    "how": "held outside the grid: the walks do not depend on it",
+                    "how": "held outside the design: the walks barely depend on it",
                     "conditional_low": None, "conditional_high": None,
                     "low_open": False, "high_open": False, "prior": None,
                     "scale": "log" if c.log else "linear", "basis": c.basis,
                     "hold_basis": c.basis}
-        names = [a.name for a in self.cfg.axes]
-        fitted = self.fit_mask
+        names = [a.name for a in cfg.axes]
+        report = tables_report(self.tables_at_fit, cfg.rows, fit, self.held_out_at_draws)
         return {
+            "tables": report["tables"], "tables_summary": report["summary"],
             "walks": walks, "constants": constants,
             "correlation": {"names": names,
                             "matrix": np.round(joint.correlation(), 3).tolist()},
             "model_error": round(joint.model_error, 4),
             "model_error_nominal": round(cond.model_error, 4),
-            "draws": [{k: float(f"{v:.6g}") for k, v in self.values(p).items()}
+            "error_model": {
+                "sigma": round(fit.errors.sigma, 4), "rho": round(fit.errors.rho, 4),
+                "tau": round(fit.errors.tau, 4),
+                "effective_rows_per_table": round(float(np.median(
+                    [fit.errors.effective_rows(len(t.points)) for t in cfg.rows.tables])), 2),
+                "what": "log(published) = log(simulated) + b + e: b one offset per table "
+                        "(sd tau), e an AR(1) series along its commands (sd sigma, lag-one "
+                        "correlation rho), estimated by maximum likelihood at the best fit"},
+            "error_model_sensitivity": _alternative(fit),
+            "emulator": {**{k: _round(v, 4) for k, v in check_emulator(fit).items()},
+                         "at_fit": report["emulator_at_fit"]},
+            "draws": [{k: float(f"{v:.6g}") for k, v in cfg.values(p).items()}
                       for p in self.draws],
             "fastest_stable_mm_s": self.plausibility.get("fastest_stable_mm_s"),
             "published_fastest_mm_s": PUBLISHED_FASTEST[1],
             "plausibility": self.plausibility, "held_sensitivity": self.held_sensitivity,
-            "fitted_walks": int(fitted.sum()), "held_out_walks": int((~fitted).sum()),
-            "grid_points": int(self.grid.shape[0]), "duration_s": self.cfg.duration,
+            "fitted_tables": len(cfg.rows.tables), "fitted_rows": len(cfg.rows.published),
+            "design_points": int(fit.points.shape[0]), "stages": list(cfg.stages),
+            "duration_s": cfg.duration, "walk_duration_s": cfg.walk_duration,
             "tolerance": TOLERANCE, "loo_tolerance": LOO_TOLERANCE}
+
+
+def _alternative(fit: TableFit) -> dict[str, Any] | None:
+    """The identification under the other error model (rows independent beside
+    their table's offset): its error model, each constant's maximum and 5-95 %."""
+    if fit.alternative is None:
+        return None
+    post, e = fit.alternative
+    q = post.quantiles((0.05, 0.95))
+    return {"sigma": round(e.sigma, 4), "rho": round(e.rho, 4), "tau": round(e.tau, 4),
+            "constants": {a.name: {"value": _round(float(post.map[j]), 4),
+                                   "low": _round(float(q[j, 0]), 4),
+                                   "high": _round(float(q[j, 1]), 4),
+                                   "identified": bool(post.identified()[j])}
+                          for j, a in enumerate(fit.axes)}}
 
 
 def _round(v: float, nd: int = 1) -> float | None:
     return None if not math.isfinite(v) else round(v, nd)
 
 
-def run_grid(cfg: CalibrationConfig, say: Callable[[str], None]) -> tuple[NDArray, NDArray]:
-    """(grid points, figures of the fitted walks there)."""
-    axes = cfg.axes
-    fitted = [w for w in cfg.walks if w.fitted]
-    grid = np.array(list(itertools.product(*(a.values for a in axes))), float)
-    figures = np.empty((len(grid), len(fitted)))
-    for i, point in enumerate(grid):
-        values = {**{a.name: float(v) for a, v in zip(axes, point, strict=True)}, **cfg.held}
-        figures[i] = simulate(values, fitted, cfg.duration, cfg.nthread)
-        say(f"grid {i + 1}/{len(grid)}: " + " ".join(f"{k}={v:g}" for k, v in values.items()))
-    return grid, figures
-
-
 def grid_header(cfg: CalibrationConfig) -> list[str]:
-    """The columns of ``grid.csv``: the constants, then each fitted walk's figure."""
-    return [a.name for a in cfg.axes] + [f"{w.name}_{w.quantity}" for w in cfg.walks
-                                         if w.fitted]
+    """The columns of ``grid.csv``: the constants, the stage, then each fitted row's figure."""
+    return [a.name for a in cfg.axes] + ["stage"] + cfg.rows.names
 
 
-def read_grid(path: str | Path, cfg: CalibrationConfig) -> tuple[NDArray, NDArray]:
-    """(grid points, figures) of a ``grid.csv`` an earlier calibration wrote, for
-    the same constants' grids and fitted walks.
+def read_grid(path: str | Path, cfg: CalibrationConfig) -> tuple[NDArray, NDArray, NDArray]:
+    """(points, stage of each, figures) of a ``grid.csv`` an earlier calibration
+    wrote, for the same constants and fitted rows.
 
     Raises:
-        ParameterError: unreadable, other columns, or not the full grid of
-            ``cfg`` in its order; the message says what differs.
+        ParameterError: unreadable, other columns, or a value that is not a
+            number or outside the constants' priors; the message says what differs.
     """
     import io
 
@@ -289,69 +326,24 @@ def read_grid(path: str | Path, cfg: CalibrationConfig) -> tuple[NDArray, NDArra
     if not rows or rows[0] != want:
         have = repr(rows[0] if rows else [])
         have = have if len(have) <= 200 else have[:197] + "..."
+        shown = repr(want) if len(repr(want)) <= 200 else repr(want)[:197] + "..."
         raise ParameterError(f"grid file {path}: columns {have} are not "
-                             f"this calibration's {want}")
-    grid = np.array(list(itertools.product(*(a.values for a in cfg.axes))), float)
+                             f"this calibration's {shown}")
     n_axes = len(cfg.axes)
     try:
         data = np.array([[float(x) for x in r] for r in rows[1:]], float)
     except ValueError as exc:
         raise ParameterError(f"grid file {path}: {exc}; allowed: numbers (nan: fell)") from None
-    if data.shape != (len(grid), len(want)) or not np.allclose(data[:, :n_axes], grid,
-                                                                rtol=1e-6):
-        raise ParameterError(f"grid file {path}: {len(rows) - 1} rows that are not the "
-                             f"{len(grid)} points of this calibration's grid in order")
-    return grid, data[:, n_axes:]
-
-
-@dataclass
-class Identification:
-    """The joint posterior and what follows from it.
-
-    Attributes:
-        joint: the joint posterior of the gridded constants.
-        conditional: the posterior of the constants the data leave free, the
-            unidentified ones with a physically argued value held there
-            (:attr:`zmpgait.sim.calibration.Constant.hold`); ``joint`` if none is held.
-        held: axis index -> held value.
-        nominal: the identified robot's constants (axes order): the held values
-            and the conditional posterior's maximum.
-        loo: each fitted walk's leave-one-out prediction (the conditional
-            posterior of the other fitted walks).
-    """
-
-    joint: Posterior
-    conditional: Posterior
-    held: dict[int, float]
-    nominal: NDArray
-    loo: NDArray
-
-
-def identify(cfg: CalibrationConfig, grid: NDArray, figures: NDArray) -> Identification:
-    """The joint posterior of the fitted walks; the unidentified constants held
-    at their argued values and the others' conditional posterior; each fitted
-    walk's leave-one-out prediction (module doc)."""
-    fitted = [w for w in cfg.walks if w.fitted]
-    axes = cfg.axes
-    shape = tuple(len(a.values) for a in axes) + (len(fitted),)
-    emu = Emulator(axes, figures.reshape(shape))
-    pub = np.array([w.published for w in fitted])
-    err = np.array([w.error for w in fitted])
-    joint = posterior(emu, pub, err, refine=cfg.refine)
-    by_name = {c.name: c for c in cfg.constants}
-    ident = joint.identified()
-    held = {j: float(by_name[a.name].hold) for j, a in enumerate(axes)
-            if not ident[j] and by_name[a.name].hold is not None}
-    if len(held) == len(axes):
-        held.pop(max(held))  # nothing would be left to fit
-    cond = posterior(emu, pub, err, refine=cfg.refine, fixed=held) if held else joint
-    loo = np.empty(len(fitted))
-    for k in range(len(fitted)):
-        keep = np.ones(len(fitted), bool)
-        keep[k] = False
-        loo[k] = posterior(emu, pub, err, refine=cfg.refine, walks=keep,
-                           fixed=held).predict()[k]
-    return Identification(joint, cond, held, cond.map.copy(), loo)
+    if data.ndim != 2 or data.shape[0] < n_axes + 2 or data.shape[1] != len(want):
+        raise ParameterError(f"grid file {path}: {len(rows) - 1} rows of "
+                             f"{len(want)} numbers needed, at least {n_axes + 2} rows")
+    for j, a in enumerate(cfg.axes):
+        x = data[:, j]
+        if not (np.all(np.isfinite(x)) and np.all(x >= a.values[0] * (1 - 1e-9))
+                and np.all(x <= a.values[-1] * (1 + 1e-9))):
+            raise ParameterError(f"grid file {path}: column {a.name} leaves its prior "
+                                 f"{a.values[0]:g}-{a.values[-1]:g}")
+    return data[:, :n_axes], data[:, n_axes].astype(int), data[:, n_axes + 1:]
 
 
 def plausibility(cfg: CalibrationConfig, values: dict[str, float],
@@ -384,33 +376,44 @@ def plausibility(cfg: CalibrationConfig, values: dict[str, float],
 def calibrate(cfg: CalibrationConfig | None = None,
               progress: Callable[[str], None] | None = None,
               grid_file: str | Path | None = None) -> Calibration:
-    """Grid, posterior, walks at the fit and the draws, leave-one-out and the
-    plausibility check (module doc); the grid read from ``grid_file`` (an earlier
-    run's ``grid.csv``) instead of walked, where given."""
+    """Design, posterior, every table at the fit and the held-out ones at the
+    draws, the calibration set's walks, and the plausibility check (module
+    doc); the design read from ``grid_file`` (an earlier run's ``grid.csv``)
+    instead of walked, where given."""
     cfg = cfg or CalibrationConfig()
     say = progress or (lambda _msg: None)
-    grid, figures = (run_grid(cfg, say) if grid_file is None else read_grid(grid_file, cfg))
-    ident = identify(cfg, grid, figures)
-    draws = ident.joint.draws(cfg.draws)
-    values_of = [{**{a.name: float(v) for a, v in zip(cfg.axes, p, strict=True)},
-                  **cfg.held} for p in (ident.nominal, *draws)]
-    at_fit = simulate(values_of[0], cfg.walks, cfg.duration, cfg.nthread)
-    say("walks at the fit")
-    steer = steered(values_of[0], cfg.walks, cfg.duration)
-    say("forward walks at the fit, steered at a beacon")
-    held = [k for k, w in enumerate(cfg.walks) if not w.fitted]
+    rows = cfg.rows
+    if grid_file is None:
+        points, stage, figures = run_design(
+            cfg.axes, rows, lambda p: walk_rows(cfg.values(p), rows, cfg.duration,
+                                                cfg.nthread),
+            cfg.stages, say=say)
+    else:
+        points, stage, figures = read_grid(grid_file, cfg)
+    holds = {c.name: c.hold for c in cfg.constants if not c.held}
+    fit = identify_tables(cfg.axes, rows, points, stage, figures, holds, cfg.refine)
+    draws = fit.joint.draws(cfg.draws)
+    values_of = [cfg.values(p) for p in (fit.nominal, *draws)]
+    at_fit_tables = simulate_tables(values_of[0], cfg.tables, cfg.duration, cfg.nthread)
+    say("every table at the fit")
+    held_k = [k for k, t in enumerate(cfg.tables)
+              if t.role == "held-out" and builder_of(t) is not None]
+    at_draws_t = {k: np.full((len(draws), len(cfg.tables[k].points)), np.nan)
+                  for k in held_k}
     at_draws = np.full((len(draws), len(cfg.walks)), np.nan)
     for i, values in enumerate(values_of[1:]):
-        at_draws[i, held] = simulate(values, [cfg.walks[k] for k in held], cfg.duration,
-                                     cfg.nthread)
-        say(f"held-out walks at draw {i + 1}/{len(draws)}")
-    loo = np.empty(len(cfg.walks))
-    loo[[k for k, w in enumerate(cfg.walks) if w.fitted]] = ident.loo
-    for k in held:
-        d = at_draws[:, k]
-        loo[k] = float(np.median(d[np.isfinite(d)])) if np.isfinite(d).any() else math.nan
-    cal = Calibration(cfg, grid, figures, ident, draws, at_fit, at_draws, loo, steer)
-    cal.held_sensitivity = held_sensitivity(cfg, values_of[0], at_fit, say)
+        res = simulate_tables(values, [cfg.tables[k] for k in held_k], cfg.duration,
+                              cfg.nthread)
+        for k, r in zip(held_k, res, strict=True):
+            at_draws_t[k][i] = [p.simulated for p in r.points]
+        at_draws[i] = simulate(values, cfg.walks, cfg.walk_duration, cfg.nthread)
+        say(f"held-out tables and the set's walks at draw {i + 1}/{len(draws)}")
+    at_fit = simulate(values_of[0], cfg.walks, cfg.walk_duration, cfg.nthread)
+    say("the set's walks at the fit")
+    steer = steered(values_of[0], cfg.walks, cfg.walk_duration)
+    say("forward walks at the fit, steered at a beacon")
+    cal = Calibration(cfg, fit, draws, at_fit_tables, at_draws_t, at_fit, at_draws, steer)
+    cal.held_sensitivity = held_sensitivity(cfg, values_of[0], say)
     cal.plausibility = plausibility(cfg, values_of[0], say)
     return cal
 
@@ -419,27 +422,30 @@ HELD_TRIES = {"pad_friction": (0.6, 1.0)}
 """The values each held constant is tried at, the others at the fit."""
 
 
-def held_sensitivity(cfg: CalibrationConfig, values: dict[str, float], at_fit: NDArray,
+def held_sensitivity(cfg: CalibrationConfig, values: dict[str, float],
                      say: Callable[[str], None]) -> dict[str, Any]:
-    """The fitted walks at the fit with each held constant at its
-    :data:`HELD_TRIES`: the largest relative change of a walk's figure."""
-    fit_k = [k for k, w in enumerate(cfg.walks) if w.fitted]
-    walks = [cfg.walks[k] for k in fit_k]
+    """The fitted rows at the fit with each held constant at its
+    :data:`HELD_TRIES`: the largest and the median relative change of a row's figure."""
+    rows = cfg.rows
+    base = walk_rows(values, rows, cfg.duration, cfg.nthread)
     out: dict[str, Any] = {}
     for name in cfg.held:
-        rows = {}
+        largest, median = {}, {}
         for v in HELD_TRIES.get(name, ()):
-            figs = simulate({**values, name: v}, walks, cfg.duration, cfg.nthread)
-            change = figs / at_fit[fit_k] - 1.0
-            rows[f"{v:g}"] = _round(float(np.nanmax(np.abs(change))), 4)
-            say(f"held {name} = {v:g}: largest change {100 * np.nanmax(np.abs(change)):.1f} %")
-        out[name] = {"largest_change": rows}
+            figs = walk_rows({**values, name: v}, rows, cfg.duration, cfg.nthread)
+            change = np.abs(figs / base - 1.0)
+            largest[f"{v:g}"] = _round(float(np.nanmax(change)), 4)
+            median[f"{v:g}"] = _round(float(np.nanmedian(change)), 4)
+            say(f"held {name} = {v:g}: largest change {100 * np.nanmax(change):.1f} %, "
+                f"median {100 * np.nanmedian(change):.1f} %")
+        out[name] = {"largest_change": largest, "median_change": median}
     return out
 
 
 def write_calibration(cal: Calibration, out_dir: str | Path) -> list[Path]:
     """calibration.json, grid.csv (every simulated grid point) and calibration.png."""
     from zmpgait.experiments.calibrate_format import plot_calibration
+    from zmpgait.experiments.tables_figure import plot_tables
     from zmpgait.io.jsonio import write_json
     from zmpgait.io.safefs import atomic_file
 
@@ -449,10 +455,15 @@ def write_calibration(cal: Calibration, out_dir: str | Path) -> list[Path]:
     p_json = out / "calibration.json"
     write_json(p_json, d, indent=2)
     p_csv = out / "grid.csv"
+    fit = cal.fit
     with atomic_file(p_csv, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(grid_header(cal.cfg))
-        for values, figs in zip(cal.grid, cal.figures, strict=True):
-            w.writerow([f"{v:g}" for v in values] + [repr(float(s)) for s in figs])
-    p_png = plot_calibration(d, cal.ident.joint, out / "calibration.png")
-    return [p_json, p_csv, p_png]
+        for values, st, figs in zip(fit.points, fit.stage, fit.figures, strict=True):
+            w.writerow([repr(float(v)) for v in values] + [str(int(st))]
+                       + [repr(float(s)) for s in figs])
+    p_png = plot_calibration(d, fit.joint, out / "calibration.png")
+    p_tables = plot_tables(d["tables"], out / "tables.png", title=(
+        "rUNSWift 2005 speed tables: robots (dots) and the model at the identified "
+        "constants (line); ▼ peaks; italic: held out"))
+    return [p_json, p_csv, p_png, p_tables]

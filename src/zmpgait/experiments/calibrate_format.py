@@ -13,10 +13,10 @@ from zmpgait.io.safefs import save_figure
 
 def format_calibration(d: dict[str, Any]) -> str:
     """Readable tables of :meth:`~zmpgait.experiments.calibrate.Calibration.as_dict`."""
-    out = [f"{'walk':28s} {'role':8s} {'published':>10s} {'at the fit':>11s} {'error':>7s} "
-           f"{'predicted':>10s} {'error':>7s}  unit",
-           "(predicted: a fitted walk by the others' posterior, leave-one-out; a held-out "
-           "walk by the draws' median)"]
+    out = format_tables(d)
+    out += ["", f"{'walk':28s} {'role':8s} {'published':>10s} {'at the fit':>11s} {'error':>7s} "
+            f"{'predicted':>10s} {'error':>7s}  unit",
+            "(the calibration set, checks: predicted by the draws' median)"]
     for w in d["walks"]:
         def pct(e: float | None) -> str:
             return "    n/a" if e is None else f"{100 * e:+6.1f}%"
@@ -39,6 +39,12 @@ def format_calibration(d: dict[str, Any]) -> str:
             f"{c['how']}, 5-95 % [{c['conditional_low']:.3g}, {c['conditional_high']:.3g}]")
         out.append(f"{name:16s} {c['value']:8.3g} {interval:>18s} "
                    f"{'yes' if c['identified'] else 'no':>10s}  {how} {ends}".rstrip())
+    alt = d.get("error_model_sensitivity")
+    if alt:
+        out.append(f"with rows independent beside their table's offset (row "
+                   f"{100 * alt['sigma']:.1f} %, table {100 * alt['tau']:.1f} %): "
+                   + ", ".join(f"{n} {c['value']:.3g} [{c['low']:.3g}, {c['high']:.3g}]"
+                               for n, c in alt["constants"].items()))
     corr = d["correlation"]
     out.append("")
     out.append("correlation (in each constant's scale):")
@@ -46,11 +52,16 @@ def format_calibration(d: dict[str, Any]) -> str:
     for n, row in zip(corr["names"], corr["matrix"], strict=True):
         out.append(f"{n:16s}" + "".join(f"{v:11.2f}" for v in row))
     out.append("")
-    out.append(f"model error {100 * d['model_error']:.1f} % jointly, "
-               f"{100 * d['model_error_nominal']:.1f} % at the held values (beside each "
-               "figure's own), "
-               f"{d['grid_points']} grid points, {d['fitted_walks']} fitted and "
-               f"{d['held_out_walks']} held-out walks")
+    em = d["error_model"]
+    out.append(f"error model: a row {100 * em['sigma']:.1f} % (AR(1) along the table, "
+               f"lag-one correlation {em['rho']:.2f}) plus a table offset "
+               f"{100 * em['tau']:.1f} %: a table worth {em['effective_rows_per_table']:.1f} "
+               "independent rows (median); "
+               f"{d['design_points']} design points in stages of "
+               f"{'+'.join(str(n) for n in d['stages'])}, {d['fitted_rows']} rows of "
+               f"{d['fitted_tables']} fitted tables; emulator error at the fit "
+               f"{_pct(d['emulator']['at_fit']['median'])} median, "
+               f"{_pct(d['emulator']['at_fit']['p90'])} 90th percentile")
     fs = d.get("fastest_stable_mm_s")
     if d.get("plausibility", {}).get("skipped"):
         out.append("plausibility check skipped")
@@ -62,6 +73,42 @@ def format_calibration(d: dict[str, Any]) -> str:
                       f"{best['command']:g})")
                    + f"; fastest published walk {d['published_fastest_mm_s']:.0f} mm/s")
     return "\n".join(out)
+
+
+def _pct(v: float | None) -> str:
+    return "n/a" if v is None else f"{100 * v:.1f} %"
+
+
+def format_tables(d: dict[str, Any]) -> list[str]:
+    """One line per table: role, its rows within 15 % at the fit and left out,
+    the robot's and the model's peaks, and whether each falls past its peak."""
+    out = [f"{'table':28s} {'role':8s} {'rows':>4s} {'±15%':>5s} {'loo':>4s}  "
+           f"{'robot peak':>15s}  {'model peak':>15s}  {'falls':>11s}",
+           "(±15 %: rows within 15 % at the fit; loo: within 15 % predicted by the other "
+           "tables, a held-out table by the draws' median; falls: robot / model)"]
+    tol = d["tolerance"]
+    for t in d["tables"]:
+        name = f"{t['robot']}/{t['file'].removesuffix('.dat')}"
+        if t["peak_simulated"] is None:
+            out.append(f"{name:28s} {t['role']:8s} {len(t['points']):4d}  not walked: "
+                       f"{t['note']}")
+            continue
+        ok = sum(1 for p in t["points"] if p["simulated"] is not None
+                 and abs(p["simulated"] / p["published"] - 1) <= tol)
+        lo = sum(1 for p in t["points"] if p.get("loo") is not None
+                 and abs(p["loo"] / p["published"] - 1) <= tol)
+        pk = f"{t['peak_published']:.0f} at {t['peak_command_published']:g}"
+        ps = (f"{t['peak_simulated']:.0f} at {t['peak_command_simulated']:g}"
+              + ("" if t["peak_command_agrees"] and t["peak_agrees"] else " ✗"))
+        fs = "n/a" if t["fall_simulated"] is None else f"{100 * t['fall_simulated']:.0f}%"
+        out.append(f"{name:28s} {t['role']:8s} {len(t['points']):4d} {ok:5d} {lo:4d}  "
+                   f"{pk:>15s}  {ps:>15s}  {100 * t['fall_published']:4.0f}% / {fs}")
+    for role, s in d["tables_summary"].items():
+        out.append(f"{role}: {s['within_15pct']} of {s['points']} rows within 15 % "
+                   f"({s['loo_within_15pct']} left out), {s['peaks_agree']} of {s['tables']} "
+                   f"peaks within one step and 10 %, {s['falls_agree']} of "
+                   f"{s['falling_tables']} falling tables fall")
+    return out
 
 
 def _log_axis(a: Any, which: str) -> None:
@@ -109,15 +156,17 @@ def plot_calibration(d: dict[str, Any], post: Posterior | None, path: str | Path
         if w.get("draws_range"):
             lo, hi = (rel(v, w) for v in w["draws_range"])
             a.vlines(k + 0.12, lo, hi, color=colour, lw=1)
-    a.plot([], [], "o", color="C0", label="fitted: at the fit")
-    a.plot([], [], "s", mfc="none", color="C0", label="fitted: leave-one-out")
-    a.plot([], [], "o", color="C3", label="held out: at the fit")
-    a.plot([], [], "s", mfc="none", color="C3", label="held out: draws' median, 5-95 %")
+    if any(w["role"] == "fit" for w in walks):
+        a.plot([], [], "o", color="C0", label="fitted: at the fit")
+        a.plot([], [], "s", mfc="none", color="C0", label="fitted: leave-one-out")
+    a.plot([], [], "o", color="C3", label="checked: at the fit")
+    a.plot([], [], "s", mfc="none", color="C3", label="checked: draws' median, 5-95 %")
     a.set_xticks(x, [w["name"].replace("runswift-", "").replace("-default", "")
                      for w in walks], rotation=60, ha="right", fontsize=7)
     a.set_ylabel("simulated / published - 1 [%]")
     a.set_ylim(-70, 70)
-    a.set_title("walks (bars: the published figure's 2 standard errors)", fontsize=9)
+    a.set_title("the calibration set's walks, checks of the fit to the tables (bars: the "
+                "published figure's 2 standard errors)", fontsize=9)
     a.legend(fontsize=6, loc="lower left", ncol=2)
     if post is not None:
         for j, name in enumerate(axes_names):

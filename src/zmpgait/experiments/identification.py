@@ -22,6 +22,16 @@ published figures:
 
 A constant whose 90 % interval covers more than half of its prior range is
 *not identified* by the data.
+
+Where the figures are walked at scattered points rather than a full grid (the
+tables' coarse-to-fine design, :mod:`zmpgait.experiments.table_fit`),
+:class:`ScatteredEmulator` interpolates them with SciPy's radial basis
+functions instead, and :func:`table_posterior` replaces the independent
+errors by an error model of tables (:class:`TableErrors`): the rows of one
+table share a robot, a day, a carpet and the walk's reading, and the model's
+misfit is smooth along a table's commands, so a row's error is a table's
+common offset plus an AR(1) series along its commands, their sizes and
+correlation estimated by maximum likelihood at the best fit.
 """
 
 from __future__ import annotations
@@ -31,7 +41,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import RegularGridInterpolator
+from scipy.interpolate import RBFInterpolator, RegularGridInterpolator
+from scipy.stats import qmc
 
 FLOOR_MM_S = 1.0
 """A walk that fell (or moved backwards) counts as this figure."""
@@ -178,43 +189,264 @@ def weighted_quantile(x: NDArray, w: NDArray, q: Sequence[float]) -> NDArray:
     return np.interp(q, cum, xs)
 
 
-def posterior(emulator: Emulator, published: NDArray, errors: NDArray,
+def posterior(emulator: Emulator | ScatteredEmulator, published: NDArray, errors: NDArray,
               model_error: float | None = None, refine: int = 17,
               walks: NDArray | None = None,
-              fixed: dict[int, float] | None = None) -> Posterior:
+              fixed: dict[int, float] | None = None,
+              log_figures: NDArray | None = None) -> Posterior:
     """The joint posterior of the constants (see the module doc).
 
     Args:
         emulator: the emulated log figures of the walks.
         published: ``(n_walks,)`` published figures.
-        errors: ``(n_walks,)`` their relative standard errors.
+        errors: ``(n_walks,)`` their relative standard errors (0: none known
+            beyond the model error).
         model_error: the model error; None: estimated (see the module doc).
         refine: refined grid points per axis.
         walks: boolean mask of the walks the likelihood uses (default: all).
         fixed: axis index -> value: the conditional posterior with those
             constants held there (their columns constant).
+        log_figures: the emulator's log figures at :func:`refined_points`
+            ``(axes, refine, fixed)``, where already computed (several
+            posteriors over one refined grid).
     """
     axes = emulator.axes
-    fixed = fixed or {}
-    mesh = np.meshgrid(*(np.array([fixed[j]]) if j in fixed else a.refined(refine)
-                         for j, a in enumerate(axes)), indexing="ij")
-    points = np.column_stack([m.ravel() for m in mesh])
-    logf = emulator.log_figures(points)
+    points = refined_points(axes, refine, fixed)
+    logf = emulator.log_figures(points) if log_figures is None else log_figures
     y = np.log(np.asarray(published, float))
     e2 = np.asarray(errors, float) ** 2
     use = np.ones(len(y), bool) if walks is None else np.asarray(walks, bool)
+    w_k, e2u = np.ones(int(use.sum())), e2[use]
     r2 = (logf[:, use] - y[use]) ** 2
     if model_error is None:
-        best = int(np.argmin(np.sum(r2 / e2[use], axis=1)))
         m2 = 0.0
-        for _ in range(20):  # the best point and the model error, to a fixed point
-            best = int(np.argmin(np.sum(r2 / (e2[use] + m2), axis=1)))
-            new = max(0.0, float(np.mean(r2[best] - e2[use])))
+        for _ in range(50):  # the best point and the model error, to a fixed point
+            best = int(np.argmin(np.sum(w_k * r2 / np.maximum(e2u + m2, 1e-12), axis=1)))
+            new = max(0.0, float(np.sum(w_k * (r2[best] - e2u)) / np.sum(w_k)))
             if abs(new - m2) < 1e-12:
                 break
             m2 = new
         model_error = float(np.sqrt(m2))
-    var = e2[use] + model_error ** 2
-    logp = -0.5 * np.sum(r2 / var, axis=1)
+    var = np.maximum(e2u + model_error ** 2, 1e-12)
+    logp = -0.5 * np.sum(w_k * r2 / var, axis=1)
     w = np.exp(logp - logp.max())
-    return Posterior(axes, points, w / w.sum(), logf, model_error, refine)
+    return Posterior(tuple(axes), points, w / w.sum(), logf, model_error, refine)
+
+
+def refined_points(axes: Sequence[Axis], refine: int,
+                   fixed: dict[int, float] | None = None) -> NDArray:
+    """``(refine ** n, n_axes)`` points of the refined grid (a fixed axis: its one value)."""
+    fixed = fixed or {}
+    mesh = np.meshgrid(*(np.array([fixed[j]]) if j in fixed else a.refined(refine)
+                         for j, a in enumerate(axes)), indexing="ij")
+    return np.column_stack([m.ravel() for m in mesh])
+
+
+class ScatteredEmulator:
+    """Log figures of the walks between scattered points: SciPy's radial basis
+    function interpolant (thin-plate spline with a linear term) in the unit cube
+    of the axes' scales (each axis's prior range mapped to 0-1).
+
+    Args:
+        axes: the axes (their ``values`` give each prior's range).
+        points: ``(n_points, n_axes)`` the walked constants.
+        figures: ``(n_points, n_walks)`` simulated figures (NaN or <= 0: fell).
+        smoothing: passed to :class:`scipy.interpolate.RBFInterpolator` (0:
+            the interpolant goes through every walked figure).
+    """
+
+    def __init__(self, axes: Sequence[Axis], points: NDArray, figures: NDArray,
+                 smoothing: float = 0.0) -> None:
+        self.axes = tuple(axes)
+        self.points = np.atleast_2d(np.asarray(points, float))
+        f = np.asarray(figures, float)
+        if f.ndim != 2 or f.shape[0] != self.points.shape[0]:
+            raise ValueError(f"figures have shape {f.shape}; the design has "
+                             f"{self.points.shape[0]} points")
+        self.log_walked = np.log(np.where(np.isfinite(f) & (f > 0), f, FLOOR_MM_S))
+        self._rbf = RBFInterpolator(self.unit(self.points), self.log_walked,
+                                    kernel="thin_plate_spline", degree=1,
+                                    smoothing=smoothing)
+
+    def unit(self, points: NDArray) -> NDArray:
+        """Points in the unit cube of the axes' scales."""
+        p = np.atleast_2d(np.asarray(points, float))
+        return unit_cube(self.axes, p)
+
+    def log_figures(self, points: NDArray) -> NDArray:
+        """``(N, n_walks)`` log figures at ``(N, n_axes)`` constant values."""
+        out = []
+        u = self.unit(points)
+        for k in range(0, len(u), 20000):  # bounded memory on a fine refined grid
+            out.append(self._rbf(u[k:k + 20000]))
+        return np.concatenate(out) if out else np.empty((0, self.log_walked.shape[1]))
+
+    def cross_validation(self) -> NDArray:
+        """``(n_points, n_walks)`` each walked point's log figures predicted by the
+        interpolant of the other points, minus the walked ones (the emulator's
+        own error where nothing was walked)."""
+        u = self.unit(self.points)
+        out = np.empty_like(self.log_walked)
+        for i in range(len(u)):
+            keep = np.arange(len(u)) != i
+            rbf = RBFInterpolator(u[keep], self.log_walked[keep], kernel="thin_plate_spline",
+                                  degree=1)
+            out[i] = rbf(u[i:i + 1])[0] - self.log_walked[i]
+        return out
+
+
+def unit_cube(axes: Sequence[Axis], points: NDArray) -> NDArray:
+    """``points`` mapped to the unit cube of the axes' scales (prior ranges to 0-1)."""
+    cols = []
+    for j, a in enumerate(axes):
+        lo, hi = (float(a.scale(v)) for v in (a.values[0], a.values[-1]))
+        cols.append((a.scale(points[:, j]) - lo) / (hi - lo))
+    return np.column_stack(cols)
+
+
+def from_unit_cube(axes: Sequence[Axis], u: NDArray) -> NDArray:
+    """The inverse of :func:`unit_cube`."""
+    cols = []
+    for j, a in enumerate(axes):
+        lo, hi = (float(a.scale(v)) for v in (a.values[0], a.values[-1]))
+        cols.append(a.unscale(lo + u[:, j] * (hi - lo)))
+    return np.column_stack(cols)
+
+
+def design(axes: Sequence[Axis], n: int, low: NDArray | None = None,
+           high: NDArray | None = None, seed: int = 0) -> NDArray:
+    """``(n, n_axes)`` points of a scrambled Sobol sequence (SciPy's
+    :class:`~scipy.stats.qmc.Sobol`, ``seed``) in the box ``low``-``high`` of
+    the unit cube (default: the whole prior), as constant values."""
+    d = len(axes)
+    lo = np.zeros(d) if low is None else np.asarray(low, float)
+    hi = np.ones(d) if high is None else np.asarray(high, float)
+    u = qmc.Sobol(d, scramble=True, seed=seed).random(n)
+    return from_unit_cube(axes, lo + u * (hi - lo))
+
+
+def credible_box(post: Posterior, mass: float = 0.98, margin: float = 0.1
+                 ) -> tuple[NDArray, NDArray]:
+    """The unit-cube box holding each constant's central ``mass`` of the
+    posterior, widened by ``margin`` of the prior range on each side and clipped
+    to the prior: where the next stage of a coarse-to-fine design walks."""
+    q = post.quantiles(((1 - mass) / 2, (1 + mass) / 2))
+    u = unit_cube(post.axes, q.T)
+    return np.clip(u[0] - margin, 0, 1), np.clip(u[1] + margin, 0, 1)
+
+
+SIGMA_FLOOR = 1e-4
+"""The smallest row error the estimate gives (0.01 %, far below any timing): an
+exact model's likelihood would otherwise have no maximum."""
+
+
+@dataclass(frozen=True)
+class TableErrors:
+    """The error model of table rows, in log figures: ``log(published) =
+    log(simulated) + b + e``, ``b`` normal with standard deviation ``tau``, one
+    per table; ``e`` an AR(1) series along the table's commands (in size),
+    standard deviation ``sigma``, lag-one correlation ``rho``."""
+
+    sigma: float
+    rho: float
+    tau: float
+
+    def covariance(self, n: int) -> NDArray:
+        """The ``(n, n)`` covariance of one table's ``n`` rows."""
+        k = np.arange(n)
+        return self.sigma ** 2 * self.rho ** np.abs(k[:, None] - k[None, :]) + self.tau ** 2
+
+    def effective_rows(self, n: int) -> float:
+        """How many independent rows a table of ``n`` rows is worth for its mean
+        (``n`` over the variance inflation of its mean)."""
+        c = self.covariance(n)
+        return float(n * n * (self.sigma ** 2 + self.tau ** 2) / c.sum())
+
+
+def _quadratic(r: NDArray, groups: Sequence[NDArray], errors: TableErrors
+               ) -> tuple[NDArray, float]:
+    """``sum_t r_t' C_t^-1 r_t`` for every row of ``r`` ``(N, n_rows)``, and
+    ``sum_t log det C_t``."""
+    q = np.zeros(r.shape[0])
+    logdet = 0.0
+    for ix in groups:
+        c = errors.covariance(len(ix))
+        ci = np.linalg.inv(c)
+        rr = r[:, ix]
+        q += np.einsum("ni,ij,nj->n", rr, ci, rr)
+        logdet += float(np.linalg.slogdet(c)[1])
+    return q, logdet
+
+
+def fit_table_errors(residuals: NDArray, groups: Sequence[NDArray],
+                     start: TableErrors | None = None, ar: bool = True) -> TableErrors:
+    """The maximum-likelihood :class:`TableErrors` of one set of log residuals
+    (SciPy's Nelder-Mead over log sigma, atanh rho, log tau; sigma at least
+    :data:`SIGMA_FLOOR`, tau at most 1, a factor of e); ``ar`` False: rho held
+    at 0 (independent rows beside the table's offset)."""
+    from scipy.optimize import minimize
+
+    r = np.asarray(residuals, float)[None, :]
+
+    def unpack(x: NDArray) -> TableErrors:
+        return TableErrors(SIGMA_FLOOR + float(np.exp(min(x[0], 5.0))),
+                           float(0.99 * np.tanh(x[1])) if ar else 0.0,
+                           float(np.exp(min(x[2], 0.0))))
+
+    def nll(x: NDArray) -> float:
+        q, logdet = _quadratic(r, groups, unpack(x))
+        return 0.5 * (float(q[0]) + logdet)
+
+    s = start or TableErrors(0.1, 0.5, 0.1)
+    x0 = np.array([np.log(max(s.sigma - SIGMA_FLOOR, 1e-9)),
+                   np.arctanh(np.clip(s.rho / 0.99, -0.999, 0.999)), np.log(max(s.tau, 1e-6))])
+    res = minimize(nll, x0, method="Nelder-Mead",
+                   options={"xatol": 1e-6, "fatol": 1e-10, "maxiter": 4000})
+    return unpack(res.x)
+
+
+def table_posterior(emulator: Emulator | ScatteredEmulator, published: NDArray,
+                    groups: Sequence[NDArray], refine: int = 17,
+                    fixed: dict[int, float] | None = None,
+                    errors: TableErrors | None = None,
+                    log_figures: NDArray | None = None,
+                    ar: bool = True) -> tuple[Posterior, TableErrors]:
+    """The joint posterior of the constants under :class:`TableErrors`.
+
+    Args:
+        emulator: the emulated log figures of the rows.
+        published: ``(n_rows,)`` the published figures.
+        groups: one index array per table used, its rows in the order of their
+            commands' size (a table left out: not in ``groups``).
+        refine: refined grid points per axis.
+        fixed: axis index -> value held (the conditional posterior).
+        errors: the error model; None: estimated with the best point, by
+            maximum likelihood, to a fixed point.
+        log_figures: the emulator at :func:`refined_points` ``(axes, refine,
+            fixed)``, where already computed.
+        ar: estimate the AR(1) correlation (False: rows independent beside
+            their table's offset).
+
+    Returns:
+        (the posterior, its ``model_error`` the AR(1) part's ``sigma``; the
+        error model used).
+    """
+    axes = emulator.axes
+    points = refined_points(axes, refine, fixed)
+    logf = emulator.log_figures(points) if log_figures is None else log_figures
+    r = logf - np.log(np.asarray(published, float))
+    if errors is None:
+        est = TableErrors(0.1, 0.5 if ar else 0.0, 0.1)
+        for _ in range(30):
+            q, _ld = _quadratic(r, groups, est)
+            new = fit_table_errors(r[int(np.argmin(q))], groups, est, ar=ar)
+            done = np.allclose([new.sigma, new.rho, new.tau], [est.sigma, est.rho, est.tau],
+                               atol=1e-5)
+            est = new
+            if done:
+                break
+        errors = est
+    q, _ld = _quadratic(r, groups, errors)
+    logp = -0.5 * q
+    w = np.exp(logp - logp.max())
+    return Posterior(tuple(axes), points, w / w.sum(), logf, errors.sigma, refine), errors

@@ -67,9 +67,14 @@ def _normal(direction: str) -> Callable[[float], GaitParams]:
 def _skelliptical(make: Callable[[float], GaitParams], direction: str
                   ) -> Callable[[float], GaitParams]:
     """A Skelliptical walk at a raw command: the stride ``L`` [cm] forward or
-    backward (a signed command), to the left (right: negative), or the turn
-    ``θ`` [deg] (clockwise: negative), each ``2 L`` or ``2 θ`` per cycle."""
+    backward, to the left or right, or the turn ``θ`` [deg], each ``2 L`` or
+    ``2 θ`` per cycle, in the table's direction whatever the command's sign
+    (the files write right, clockwise and backward commands negative, but
+    544b's commented right rows drop the sign)."""
+    sign = -1.0 if direction in ("backward", "right", "turn-cw") else 1.0
+
     def build(c: float) -> GaitParams:
+        c = sign * abs(c)
         if direction in ("forward", "backward"):
             return make(10 * c)
         base = make(0.0)

@@ -87,7 +87,9 @@ FILES: dict[str, tuple[str, str, str, str]] = {
     "1000/rawFFForward.dat": (_FF, "forward", "second", "cm/s"),
     "544b/rawForward.dat": (_P31, "forward", "cycle", ""),
     "544b/rawLeft.dat": (_P31, "left", "cycle", ""),
-    "544b/rawRight.dat": (_P31, "right", "cycle", ""),
+    "544b/rawRight.dat": (_P31, "right", "cycle",
+                          "its four commented rows (5-6.5) write the right stride without "
+                          "its minus sign"),
     "5478/rawForwardJosh.dat": (_P31, "forward", "cycle", ""),
     "5478/rawLeft.dat": (_P31, "left", "cycle", "(5478/rawSideways.dat repeats it)"),
     "5478/rawRight.dat": (_P31, "right", "cycle", "(5478/rawSideways.dat repeats it)"),

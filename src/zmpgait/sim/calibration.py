@@ -4,16 +4,20 @@ Five constants of the model are not published (docs/calibration.md): the
 servo's gain scale, no-load speed and stall torque, and the sliding
 frictions of the paw pads and of the casing on the carpet. Four are
 identified jointly by ``zmpgait calibrate``
-(:mod:`zmpgait.experiments.calibrate`) from the published speeds of real
-ERS-7 walks: a full grid of them (:data:`CONSTANTS`), a posterior over it
-(:mod:`zmpgait.experiments.identification`). The pad friction is held at a physically
-argued value: the walks of the calibration set rest on their forearms and
-casing, not their pads, so their speeds cannot bound it.
+(:mod:`zmpgait.experiments.calibrate`) from rUNSWift's speed tables, over
+the priors of :data:`CONSTANTS` (a coarse-to-fine design,
+:mod:`zmpgait.experiments.table_fit`; a posterior,
+:mod:`zmpgait.experiments.identification`). The pad friction is held at a
+physically argued value: the walks rest on their forearms and casing, not
+their pads, so their speeds cannot bound it.
 
-This module holds the constants' definitions and the recorded result
-(:data:`CALIBRATED`: each constant's value and 90 % interval;
+This module holds the constants' definitions and the recorded result the
+model uses (:data:`CALIBRATED`: each constant's value and 90 % interval;
 :data:`DRAWS`: joint draws of the posterior), which the domain randomisation
-and the top-speed band use.
+and the top-speed band use. They are the six-walk identification's (a full
+grid over an earlier prior, no-load speed 8-64 rad/s, casing friction
+0.2-1.0): the table fit's two error models disagree, and it is not adopted
+(docs/calibration.md).
 """
 
 from __future__ import annotations
@@ -88,21 +92,23 @@ CONSTANTS: tuple[Constant, ...] = (
              "full PWM duty at 1/(g P) = 11 degrees of J1 error: a servo that follows the "
              "published walks' loci within a few degrees without saturating on every "
              "frame; the value of the earlier fit to three walks"),
-    Constant("no_load_speed", "rad/s", (8.0, 13.5, 22.6, 38.0, 64.0), True,
+    Constant("no_load_speed", "rad/s", (3.0, 5.5, 10.0, 20.0, 40.0), True,
              "joint speed at full duty and no load: not published; the prior runs from "
-             "above Sony's recommended 5.28 rad/s to twelve times it",
+             "below Sony's recommended maximum joint speeds (4.87 rad/s J1, 5.28 rad/s "
+             "J2 and J3: Tekkotsu ERS7Info.h MaxOutputSpeed) to eight times them",
              _servo("no_load_speed"), 25.0,
              "just above the fastest joint speed the published paw walks command (the "
              "Normal walk's J3: 19.5 rad/s), which the robot followed: a motor slower than "
              "its walks' commands could not have walked them at their timed speeds"),
-    Constant("stall_torque", "N·m", (0.6, 0.97, 1.55, 2.5, 4.0), True,
+    Constant("stall_torque", "N·m", (0.4, 0.7, 1.25, 2.25, 4.0), True,
              "joint torque at full duty and zero speed: not published; the prior runs from "
-             "twice the 0.3 N·m of static support to 4 N·m", _servo("stall_torque"), 1.1,
+             "just above the 0.3 N·m of static support to 4 N·m", _servo("stall_torque"), 1.1,
              "about twice the largest static joint torque of the robot on a diagonal pair "
              "(0.3-0.6 N·m): torque left over to accelerate the legs"),
-    Constant("casing_friction", "", (0.2, 0.4, 0.6, 0.8, 1.0), False,
+    Constant("casing_friction", "", (0.1, 0.325, 0.55, 0.775, 1.0), False,
              "sliding friction of the plastic forearm and shin casing on the carpet: not "
-             "measured; prior 0.2-1.0", _world("casing_friction")),
+             "measured; prior 0.1-1.0 (hard plastic on carpet pile: from a nearly free "
+             "slide to the rubber pad's grip)", _world("casing_friction")),
     Constant("pad_friction", "", (0.9,), False,
              "sliding friction of the rubber paw pad on the carpet: held at 0.9 (an "
              "assumption for a rubber ball on carpet pile), not identified: the walks rest "
@@ -111,7 +117,8 @@ CONSTANTS: tuple[Constant, ...] = (
              "held_sensitivity: the fitted walks at 0.6 and 1.0)",
              _world("friction")),
 )
-"""The constants: four identified on a 5 x 5 x 5 x 5 grid, the pad friction held."""
+"""The constants: four identified (each grid's span is its prior), the pad
+friction held."""
 
 
 def identified_constants() -> tuple[Constant, ...]:
@@ -203,38 +210,45 @@ class Band:
         return ("low", self.low), ("high", self.high)
 
 
-def prior_ends(name: str, low: float, high: float) -> tuple[bool, bool]:
+def prior_ends(name: str, low: float, high: float,
+               prior: tuple[float, float] | None = None) -> tuple[bool, bool]:
     """Whether an interval reaches the ends of the constant's prior (within 5 % of
-    its range in the constant's scale)."""
+    its range in the constant's scale; ``prior``: another prior than today's)."""
     c = constant(name)
     if c.held:
         return False, False
     f = math.log if c.log else float
-    lo, hi = f(c.grid[0]), f(c.grid[-1])
+    lo, hi = (f(v) for v in (prior or (c.grid[0], c.grid[-1])))
     margin = 0.05 * (hi - lo)
     return f(low) <= lo + margin, f(high) >= hi - margin
 
 
-def _band(name: str, value: float, low: float, high: float, unit: str) -> Band:
+def _band(name: str, value: float, low: float, high: float, unit: str,
+          prior: tuple[float, float] | None = None) -> Band:
     band = Band(name, value, low, high, unit)  # checks the numbers
-    lo_open, hi_open = prior_ends(name, low, high)
+    lo_open, hi_open = prior_ends(name, low, high, prior)
     return dataclasses.replace(band, low_open=lo_open, high_open=hi_open)
 
 
+SIX_WALK_PRIORS = {"gain_scale": (0.3, 3.0), "no_load_speed": (8.0, 64.0),
+                   "stall_torque": (0.6, 4.0), "casing_friction": (0.2, 1.0)}
+"""The priors of the six-walk identification that :data:`CALIBRATED` records."""
+
 CALIBRATED: tuple[Band, ...] = (
-    _band("gain_scale", 0.76, 0.4001, 2.4175, "1/rad per OPEN-R P unit"),
-    _band("no_load_speed", 25.0, 8.5371, 59.9734, "rad/s"),
-    _band("stall_torque", 1.1, 0.6755, 3.7698, "N·m"),
-    _band("casing_friction", 0.475, 0.3, 0.825, ""),
+    _band("gain_scale", 0.76, 0.4001, 2.4175, "1/rad per OPEN-R P unit",
+          SIX_WALK_PRIORS["gain_scale"]),
+    _band("no_load_speed", 25.0, 8.5371, 59.9734, "rad/s", SIX_WALK_PRIORS["no_load_speed"]),
+    _band("stall_torque", 1.1, 0.6755, 3.7698, "N·m", SIX_WALK_PRIORS["stall_torque"]),
+    _band("casing_friction", 0.475, 0.3, 0.825, "", SIX_WALK_PRIORS["casing_friction"]),
     _band("pad_friction", 0.9, 0.9, 0.9, ""),
 )
-"""Each constant's value and joint 90 % interval: the result of ``zmpgait
-calibrate`` at its defaults as docs/calibration.md records it
-(``calibration.json`` key ``constants``): the servo constants, which the data do
-not identify, held at their argued values (:attr:`Constant.hold`), the casing
-friction fitted given them. The values are the defaults of
-:data:`zmpgait.robot.ers7.SERVO` and :class:`zmpgait.sim.world.World` (a test holds
-them equal)."""
+"""Each constant's value and joint 90 % interval: the six-walk identification
+as docs/calibration.md records it (``calibration.json`` key ``constants``, its
+ends against its priors, :data:`SIX_WALK_PRIORS`): the
+servo constants, which those data did not identify, held at their argued
+values (:attr:`Constant.hold`), the casing friction fitted given them. The
+values are the defaults of :data:`zmpgait.robot.ers7.SERVO` and
+:class:`zmpgait.sim.world.World` (a test holds them equal)."""
 
 _DRAW_NAMES = ("gain_scale", "no_load_speed", "stall_torque", "casing_friction")
 DRAWS: tuple[dict[str, float], ...] = tuple(dict(zip(_DRAW_NAMES, row, strict=True)) for row in (
@@ -301,7 +315,11 @@ def load_bands(path: str | Path, names: Sequence[str] | None = None) -> tuple[Ba
                 raise ParameterError(f"calibration file {path}: constants.{name}.{key} = "
                                      f"{c.get(key)!r}; allowed: a positive number")
         try:
-            out.append(_band(name, c["value"], c["low"], c["high"], str(c.get("unit", ""))))
+            prior = c.get("prior")
+            prior = (tuple(float(v) for v in prior) if isinstance(prior, list) and len(prior) == 2
+                     and all(isinstance(v, int | float) and v > 0 for v in prior) else None)
+            out.append(_band(name, c["value"], c["low"], c["high"], str(c.get("unit", "")),
+                             prior))  # the file's own prior where it gives one
         except ParameterError as exc:
             raise ParameterError(f"calibration file {path}: {exc}") from None
     return tuple(out)
