@@ -53,6 +53,7 @@ nav:
       - The method: method.md
       - The simulated ERS-7: robot.md
       - The ZMP-planned trot: zmp.md
+      - On a real ERS-7: real-robot.md
       - Gait evolution: evolution.md
       - Calibration: calibration.md
   - Results:

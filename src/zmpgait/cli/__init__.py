@@ -20,7 +20,8 @@ __all__ = ["_csv", "_numbers", "app", "main", "user_errors"]
 # The command groups register their commands on import, in this order, which
 # is the order ``zmpgait --help`` lists them in.
 _COMMANDS = tuple(importlib.import_module(f"zmpgait.cli.{name}")
-                  for name in ("walk", "evolve", "experiments", "runs", "tools", "model"))
+                  for name in ("walk", "evolve", "experiments", "runs", "tools", "model",
+                                       "export"))
 
 
 def _given_value(param, argv: list[str]) -> str | None:

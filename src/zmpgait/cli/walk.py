@@ -45,6 +45,11 @@ def walk(
     beacon: Annotated[float | None, typer.Option(
         help="steer at a beacon this far straight ahead [m], the turn command corrected "
              "every gait cycle, as the real robots' speeds were timed")] = None,
+    motion: Annotated[Path | None, typer.Option(
+        help="play this motion file (a Tekkotsu MotionSequence or a CSV of joint targets, "
+             "as zmpgait export writes them) instead of planning the gait; its gait "
+             "(in the file, or --gait / --preset) gives the planned figures",
+        dir_okay=False)] = None,
 ) -> None:
     """Walk a gait on the default carpet and print its metrics."""
     from zmpgait.experiments.walk import resolve_gait, run_walk, write_walk
@@ -64,12 +69,18 @@ def walk(
         if forward is not None and speed is not None and forward != speed:
             raise ParameterError(f"--forward {forward:g} and --speed {speed:g} differ; they "
                                  "are the same command (forward speed [mm/s]): give one")
-        g = resolve_gait(preset, gait, forward if forward is not None else speed, planner,
-                         left=left, turn=turn)
-        from zmpgait.gait.steer import Beacon
+        if motion is not None:
+            result = _walk_motion(motion, preset, gait, duration, seed,
+                                  {"--planner": planner, "--speed": speed, "--forward": forward,
+                                   "--left": left, "--turn": turn, "--beacon": beacon})
+        else:
+            g = resolve_gait(preset, gait, forward if forward is not None else speed, planner,
+                             left=left, turn=turn)
+            from zmpgait.gait.steer import Beacon
 
-        steer = None if beacon is None else Beacon(distance_m=beacon)
-        result = run_walk(g, planner, TrialConfig(duration=duration, seed=seed), beacon=steer)
+            steer = None if beacon is None else Beacon(distance_m=beacon)
+            result = run_walk(g, planner, TrialConfig(duration=duration, seed=seed),
+                              beacon=steer)
         if out is not None:
             write_walk(result, out)
         if video is not None:
@@ -85,6 +96,27 @@ def walk(
         typer.echo(f"wrote {out}/metrics.json, gait.toml, trace.npz, walk.png")
     if video is not None:
         typer.echo(f"wrote {video}")
+
+
+def _walk_motion(motion: Path, preset: str | None, gait: Path | None, duration: float,
+                 seed: int, refused: dict[str, object]):
+    """``walk --motion``: the file played, its gait from the file or the options."""
+    from zmpgait.experiments.walk import resolve_gait, run_motion
+    from zmpgait.gait.motion_file import embedded_gait, read_motion
+
+    given = [k for k, v in refused.items() if v is not None]
+    if given:
+        verb = "changes" if len(given) == 1 else "change"
+        raise ParameterError(f"--motion plays the file's own targets; {', '.join(given)} "
+                             f"{verb} a planned gait and cannot apply: leave them out")
+    m = read_motion(motion)
+    g = (resolve_gait(preset, gait) if preset is not None or gait is not None
+         else embedded_gait(m))
+    if g is None:
+        raise ParameterError(f"--motion {motion}: the file carries no gait (zmpgait export "
+                             "writes one in its header); give --gait FILE or --preset NAME "
+                             "for its period and planned speed")
+    return run_motion(m, g, duration, seed)
 
 
 def _num(value: float | None, fmt: str) -> str:

@@ -14,6 +14,7 @@ import numpy as np
 
 from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.kinematic import InfeasibleGait
+from zmpgait.gait.motion import FRAME, Motion, MotionPlayer
 from zmpgait.gait.params import GaitParams, ParameterError
 from zmpgait.gait.planners import make_planner
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
@@ -119,6 +120,44 @@ def run_walk(gait: GaitParams, planner: str | None = None, trial: TrialConfig | 
                                                      backward=gait.locus.step_length < 0),
                       ik_clipped_fraction=plan.clipped_fraction,
                       tracking=tracking(out, gait, sim.robot, metrics))
+
+
+def run_motion(motion: Motion, gait: GaitParams, duration: float | None = None,
+               seed: int = 0, metrics: MetricsConfig | None = None,
+               sim: Simulator | None = None) -> WalkResult:
+    """Play a motion file's targets in one trial (:class:`~zmpgait.gait.motion.MotionPlayer`)
+    and measure its walking part: after its ramp-in and before its ramp-out
+    (the file's ``ramp_in_s`` and ``ramp_out_s``; none where it gives none),
+    ``duration`` seconds of it at most; the standing time before it rounded
+    down to whole motion frames (0.296 s), so that every frame played is one of
+    the file's. ``gait`` gives the planned figures and
+    the period of the direction window.
+
+    Raises:
+        ParameterError: the motion has no walking part left.
+    """
+    ramp_in = motion.number("ramp_in_s", 0.0) or 0.0
+    ramp_out = motion.number("ramp_out_s", 0.0) or 0.0
+    walking = motion.duration - ramp_in - ramp_out
+    if walking < 2 * gait.timing.period:
+        raise ParameterError(f"the motion walks {walking:.2f} s between its ramps; allowed: "
+                             f"at least two cycles ({2 * gait.timing.period:.2f} s)")
+    # the standing time in whole motion frames: every frame played is one of the
+    # file's, as the robot's motion manager plays them on its own 8 ms clock
+    settle = math.floor(TrialConfig().settle / FRAME + 1e-9) * FRAME
+    trial = TrialConfig(duration=min(duration or walking, walking), ramp=ramp_in, seed=seed,
+                        settle=settle)
+    own = sim is None
+    sim = sim or Simulator(nthread=0)
+    try:
+        out = sim.run_one(MotionPlayer.of(motion, sim.robot), trial)
+    finally:
+        if own:
+            sim.close()
+    if isinstance(out, TrialFailure):
+        raise InfeasibleGait(out.reason)
+    return WalkResult(gait, "motion", out, measure(out, gait.timing.period, metrics, sim.robot,
+                                                     backward=gait.locus.step_length < 0))
 
 
 WALK_FILES = ("metrics.json", "gait.toml", "trace.npz", "walk.png")

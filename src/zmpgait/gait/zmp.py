@@ -118,12 +118,19 @@ class ZmpPlan:
         """Interval end times of the cycle, ``(2 n_half + 1,)``."""
         return self.t0 + self.dt * np.arange(2 * self.n_half + 1)
 
-    def cog(self, t: ArrayLike) -> NDArray[np.float64]:
-        """Planned CoG state at any gait time, exact (eq 15), ``(N, 2, 2)``."""
+    def _interval(self, t: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """(whole cycles since t0, time into the cycle in [0, period], planning
+        interval index) of gait times ``t``; the time into the cycle never
+        negative, where ``(t - t0) / period`` rounds up to a whole number."""
         t = np.asarray(t, float)
         cycles = np.floor((t - self.t0) / self.period)
-        tau = t - self.t0 - cycles * self.period
+        tau = np.clip(t - self.t0 - cycles * self.period, 0.0, self.period)
         k = np.minimum((tau // self.dt).astype(int), 2 * self.n_half - 1)
+        return cycles, tau, k
+
+    def cog(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Planned CoG state at any gait time, exact (eq 15), ``(N, 2, 2)``."""
+        cycles, tau, k = self._interval(t)
         q = lipm_transition(tau - k * self.dt, self.com_height)
         z = zmp_matrix(self.zmp[k])
         d = q @ self.states[k] + (np.eye(2) - q) @ z
@@ -133,10 +140,7 @@ class ZmpPlan:
     def zmp_at(self, t: ArrayLike) -> NDArray[np.float64]:
         """Planned ZMP at any gait time, cycle frame [m], ``(N, 2)`` (held over
         each planning interval)."""
-        t = np.asarray(t, float)
-        cycles = np.floor((t - self.t0) / self.period)
-        tau = t - self.t0 - cycles * self.period
-        k = np.minimum((tau // self.dt).astype(int), 2 * self.n_half - 1)
+        cycles, _tau, k = self._interval(t)
         z = self.zmp[k].copy()
         z[:, 0] += cycles * self.speed * self.period
         return z
