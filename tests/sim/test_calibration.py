@@ -126,3 +126,31 @@ def test_calibrate_rejects_a_bad_duration(tmp_path):
     res = runner.invoke(app, ["calibrate", "--duration", "0.1", "--out", str(tmp_path / "c")])
     assert res.exit_code == 2 and "--duration = 0.1 s; allowed" in res.output
     assert not (tmp_path / "c").exists()
+
+
+def test_the_recorded_identification_comes_back_from_its_grid():
+    """docs/calibration-grid.csv (the design `zmpgait calibrate` walked, 2026-12-25)
+    identifies the constants docs/calibration.md records: each within one step of
+    the refined grid (the posterior's maximum is a grid node; another machine's
+    arithmetic may tip a near tie), the error model within 1 %."""
+    from pathlib import Path
+
+    from zmpgait.experiments.calibrate import CalibrationConfig, read_grid
+    from zmpgait.experiments.identification import unit_cube
+    from zmpgait.experiments.table_fit import identify_tables
+
+    cfg = CalibrationConfig()
+    grid = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid.csv"
+    points, stage, figures = read_grid(grid, cfg)
+    assert points.shape == (40, 4) and figures.shape == (40, 259)
+    assert stage.tolist() == [1] * 16 + [2] * 16 + [3] * 8
+    fit = identify_tables(cfg.axes, cfg.rows, points, stage, figures,
+                          {c.name: c.hold for c in cfg.constants if not c.held}, cfg.refine)
+    step = 1 / (cfg.refine - 1)
+    for got, want in ((fit.nominal, [0.462, 15.14, 0.821, 0.156]),
+                      (fit.alternative[0].map, [2.25, 10.95, 0.949, 0.269])):
+        u = unit_cube(cfg.axes, np.array([got, want]))
+        np.testing.assert_array_less(np.abs(u[0] - u[1]), step + 0.01)
+    assert fit.joint.identified().all() and fit.alternative[0].identified().all()
+    assert fit.errors.sigma == pytest.approx(0.265, rel=0.01)
+    assert fit.errors.rho == pytest.approx(0.933, rel=0.01)
