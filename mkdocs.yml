@@ -54,6 +54,7 @@ nav:
       - The simulated ERS-7: robot.md
       - The ZMP-planned trot: zmp.md
       - On a real ERS-7: real-robot.md
+      - The robot in the loop: robot-loop.md
       - Gait evolution: evolution.md
       - Calibration: calibration.md
   - Results:

@@ -187,8 +187,15 @@ def config_fields():
             if f.name != "weights":
                 default = (f.default if f.default is not dataclasses.MISSING
                            else f.default_factory())
-                yield (f"{table}.{f.name}",
-                       lambda v, t=table, k=f.name: config_from_dict({t: {k: v}}), default)
+                if table == "robot":  # the table of the command evaluator, with its program
+                    def build(v, k=f.name):
+                        robot = {"command": ["robot"], k: v} if k != "command" else {k: v}
+                        return config_from_dict({"run": {"evaluator": "command"},
+                                                 "robot": robot})
+                else:
+                    def build(v, t=table, k=f.name):
+                        return config_from_dict({t: {k: v}})
+                yield f"{table}.{f.name}", build, default
 
 
 def gait_fields():

@@ -31,7 +31,8 @@ def evolve(
     seed: Annotated[int | None, typer.Option(
         help="seed of the GA and the trials  [default: 0, or --config\'s]")] = None,
     evaluator: Annotated[str | None, typer.Option(
-        help="process, threaded, serial, ray or warp  [default: process, or --config\'s]"
+        help="process, threaded, serial, ray, warp or command (the config\'s [robot] program)  "
+             "[default: process, or --config\'s]"
     )] = None,
     address: Annotated[str | None, typer.Option(
         help="with --evaluator ray: the Ray cluster, HEAD:6379  [default: a local Ray]"

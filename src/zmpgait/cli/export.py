@@ -1,4 +1,5 @@
-"""``zmpgait export``: a gait as a file a real ERS-7 plays."""
+"""``zmpgait export`` and ``zmpgait robot-sim``: a gait as a file a real ERS-7 plays, and
+the simulator answering as a robot over the robot-loop protocol."""
 
 from __future__ import annotations
 
@@ -94,3 +95,50 @@ def export(
     typer.echo(f"wrote {out}: {g.name}, {len(motion.frames)} frames of 8 ms "
                f"({motion.duration:.2f} s: {ramp:g} s ramp, {n} cycles, {ramp:g} s ramp), "
                f"fastest step {worst[0]} {worst[1][1]:.1f} x Sony's recommended joint speed")
+
+
+@app.command(name="robot-sim")
+def robot_sim(
+    noise: Annotated[float, typer.Option(
+        help="relative standard deviation of the noise on each measured term")] = 0.0,
+    delay: Annotated[float, typer.Option(help="seconds before each reply")] = 0.0,
+    lose: Annotated[int, typer.Option(help="do not answer this trial (1-based; 0: none)")] = 0,
+    crash: Annotated[int, typer.Option(
+        help="exit instead of answering this trial (1-based; 0: none)")] = 0,
+    pause: Annotated[str, typer.Option(
+        help="TRIAL:SECONDS: ask for a pause before answering this trial")] = "",
+    once_file: Annotated[Path | None, typer.Option(
+        help="record the faults done here, so that each happens once over restarts",
+        dir_okay=False)] = None,
+) -> None:
+    """A simulated robot behind the robot-loop protocol (docs/robot-loop.md).
+
+    Reads zmpgait-robot/1 messages on standard input, walks each trial in the
+    simulator and answers with the measured terms on standard output, as a
+    program driving a real robot would; with measurement noise, delays, a lost
+    reply, a crash or a pause on request. Run by zmpgait evolve with
+    run.evaluator = "command" and [robot] command = ["zmpgait", "robot-sim"].
+    """
+    import sys
+
+    from zmpgait.evolution.robot_sim import Faults, serve
+
+    with user_errors():
+        if not (0.0 <= noise <= 1.0):
+            raise ParameterError(f"--noise = {noise:g}; allowed: 0 to 1")
+        if not (0.0 <= delay <= 3600.0):
+            raise ParameterError(f"--delay = {delay:g} s; allowed: 0 to 3600 s")
+        if lose < 0 or crash < 0:
+            raise ParameterError("--lose and --crash: a trial number, 1 or more (0: none)")
+        at = None
+        if pause:
+            n, sep, secs = pause.partition(":")
+            try:
+                at = (int(n), float(secs))
+            except ValueError:
+                at = None
+            if not sep or at is None or at[0] < 1 or not (0 <= at[1] <= 3600):
+                raise ParameterError(f"--pause {pause!r}; allowed: TRIAL:SECONDS, e.g. 3:1.5")
+        faults = Faults(noise, delay, lose, crash, at,
+                        None if once_file is None else str(once_file))
+    raise typer.Exit(serve(faults, sys.stdin, sys.stdout))

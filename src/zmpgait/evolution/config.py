@@ -10,6 +10,10 @@
     [optimizer] kind (ga, cmaes, policy-gradient), trials, cmaes_*, pg_* (see
                :class:`~zmpgait.evolution.optimizers.OptimizerConfig`); written to
                ``config.toml`` only where it is not the default (the GA's)
+    [robot]    with run.evaluator = "command": the program that walks each gait
+               (command, timeout_s, retries, max_pause_s, motion_dir;
+               :mod:`zmpgait.evolution.robot_loop`); with "manual", the distance a
+               person times (distance_mm, motion_dir; :mod:`zmpgait.evolution.manual`);
     [randomize] the robust fitness: trials (K), aggregate, quantile and the
                randomisation ranges (see :class:`~zmpgait.sim.randomize.RandomizationConfig`);
                only in a robust run's config (no table: plain trials)
@@ -31,6 +35,7 @@ from zmpgait.evolution.ga import GAConfig
 from zmpgait.evolution.genome import GENOME_PRESETS
 from zmpgait.evolution.objective import ObjectiveConfig
 from zmpgait.evolution.optimizers import OptimizerConfig
+from zmpgait.evolution.robot_loop import RobotLoopConfig
 from zmpgait.gait.params import ParameterError
 from zmpgait.io.tomlio import dumps, read_toml
 from zmpgait.measure.metrics import FitnessWeights, MetricsConfig
@@ -152,7 +157,19 @@ class EvolveConfig:
     (:class:`~zmpgait.evolution.randomized.RandomizedEvaluator`); None: one plain
     trial per individual (no ``[randomize]`` table)."""
 
+    robot: RobotLoopConfig | None = None
+    """The program that walks each gait (``[robot]``, with ``run.evaluator =
+    "command"``: :mod:`zmpgait.evolution.robot_loop`), or the distance a person
+    times (``"manual"``: :mod:`zmpgait.evolution.manual`); None: no such table."""
+
     def __post_init__(self) -> None:
+        if self.robot is not None and self.run.evaluator not in ("command", "manual"):
+            raise ParameterError(f"[robot] is for run.evaluator = 'command' or 'manual' (the "
+                                 f"evaluator is {self.run.evaluator!r}): set it, or leave the "
+                                 "table out")
+        if self.run.evaluator == "command" and self.robot is not None and not self.robot.command:
+            raise ParameterError("run.evaluator = 'command' needs robot.command: the program "
+                                 "and its arguments, a list of strings (docs/robot-loop.md)")
         r = self.randomize
         if r is not None and not isinstance(r, RandomizationConfig):
             raise ParameterError(f"randomize = {r!r} must be a RandomizationConfig or None")
@@ -166,10 +183,13 @@ class EvolveConfig:
     def result_config(self) -> EvolveConfig:
         """This config with the execution settings (``run.evaluator``, ``threads``,
         ``address``) at their defaults: what decides the run's results, since every
-        backend gives the same fitnesses."""
+        simulating backend gives the same fitnesses. A robot's (``command``,
+        ``manual``) are its own: the evaluator and its ``[robot]`` table are kept,
+        so that a robot's run does not go on in the simulator unnoticed."""
+        own = self.run.evaluator in ("command", "manual")
         return dataclasses.replace(self, run=dataclasses.replace(
-            self.run, evaluator=RunConfig.evaluator, threads=RunConfig.threads,
-            address=RunConfig.address))
+            self.run, evaluator=self.run.evaluator if own else RunConfig.evaluator,
+            threads=RunConfig.threads, address=RunConfig.address))
 
     @property
     def rollouts_per_individual(self) -> int:
@@ -187,6 +207,8 @@ class EvolveConfig:
             del d["run"]["address"]
         if self.randomize is not None:
             d["randomize"] = dataclasses.asdict(self.randomize)
+        if self.robot is not None:
+            d["robot"] = {**dataclasses.asdict(self.robot), "command": list(self.robot.command)}
         return d
 
     def to_toml(self) -> str:
@@ -230,7 +252,7 @@ class EvolveConfig:
 _TABLES = {"run": RunConfig, "ga": GAConfig, "trial": TrialConfig, "metrics": MetricsConfig,
            "weights": FitnessWeights, "objective": ObjectiveConfig,
            "optimizer": OptimizerConfig}
-_OPTIONAL_TABLES = {"randomize": RandomizationConfig}
+_OPTIONAL_TABLES = {"randomize": RandomizationConfig, "robot": RobotLoopConfig}
 """Tables whose absence means the feature is off (the field is None)."""
 
 
@@ -363,7 +385,7 @@ def config_from_dict(data: dict[str, Any]) -> EvolveConfig:
     metrics = dataclasses.replace(parts["metrics"], weights=parts["weights"])
     return EvolveConfig(run=parts["run"], ga=parts["ga"], trial=parts["trial"], metrics=metrics,
                         objective=parts["objective"], optimizer=parts["optimizer"],
-                        randomize=parts.get("randomize"))
+                        randomize=parts.get("randomize"), robot=parts.get("robot"))
 
 
 def load_config(path: str | Path) -> EvolveConfig:

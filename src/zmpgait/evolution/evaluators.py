@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from zmpgait.errors import ParameterError
 from zmpgait.evolution.evaluate import Evaluator, SimulatorEvaluator
 from zmpgait.measure.metrics import MetricsConfig
 from zmpgait.sim.randomize import RandomizationConfig
 from zmpgait.sim.trial import TrialConfig
+
+if TYPE_CHECKING:
+    from zmpgait.evolution.robot_loop import RobotLoopConfig
 
 
 def require_ray(what: str) -> None:
@@ -59,8 +63,22 @@ def _warp(trial, metrics, threads, address, rand) -> Evaluator:
     return SimulatorEvaluator(trial, metrics, nthread=0, rand=rand, physics="warp")
 
 
+def _command(trial, metrics, threads, address, rand) -> Evaluator:
+    raise ParameterError("run.evaluator = 'command' needs the program to run: a [robot] "
+                         "table with command = [\"PROGRAM\", \"ARG\", ...] in the config "
+                         "file (docs/robot-loop.md)")
+
+
+def _manual(trial, metrics, threads, address, rand) -> Evaluator:
+    from zmpgait.evolution.manual import ManualEvaluator
+    from zmpgait.evolution.robot_loop import RobotLoopConfig
+
+    return ManualEvaluator(trial, metrics, RobotLoopConfig())
+
+
 REGISTRY: dict[str, Factory] = {"serial": _serial, "threaded": _threaded,
-                                "process": _process, "ray": _ray, "warp": _warp}
+                                "process": _process, "ray": _ray, "warp": _warp,
+                                "command": _command, "manual": _manual}
 """Every evaluator by name; :func:`register` adds one."""
 
 EVALUATORS = tuple(REGISTRY)
@@ -74,12 +92,28 @@ def register(name: str, factory: Factory) -> None:
 
 def make_evaluator(name: str, trial: TrialConfig, metrics: MetricsConfig,
                    threads: int = 0, address: str = "",
-                   rand: RandomizationConfig | None = None) -> Evaluator:
+                   rand: RandomizationConfig | None = None,
+                   robot: RobotLoopConfig | None = None) -> Evaluator:
     """Backend ``name`` using ``threads`` cores (0: all; for ``ray``, every CPU of
     the cluster at ``address``, "" = a local one); with ``rand``, every trial it
-    runs is randomised from its seed (the same robot on every backend)."""
+    runs is randomised from its seed (the same robot on every backend); ``command``
+    hands each gait to the program of ``robot`` (the config's ``[robot]`` table,
+    :mod:`zmpgait.evolution.robot_loop`), ``manual`` asks a person with a
+    stopwatch (:mod:`zmpgait.evolution.manual`)."""
     factory = REGISTRY.get(name)
     if factory is None:
         raise ParameterError(f"run.evaluator = {name!r} is unknown; allowed: "
                              f"{', '.join(REGISTRY)}")
+    if name in ("command", "manual") and rand is not None:
+        raise ParameterError(f"run.evaluator = {name!r} walks a real robot (or its "
+                             "stand-in): [randomize] randomises the simulated one; "
+                             "leave it out")
+    if name == "command" and robot is not None:
+        from zmpgait.evolution.robot_loop import CommandEvaluator
+
+        return CommandEvaluator(trial, metrics, robot)
+    if name == "manual" and robot is not None:
+        from zmpgait.evolution.manual import ManualEvaluator
+
+        return ManualEvaluator(trial, metrics, robot)
     return factory(trial, metrics, threads, address, rand)

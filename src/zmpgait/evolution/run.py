@@ -264,7 +264,7 @@ class Evolution(RunFolder):
         try:
             evaluator = make_evaluator(cfg.run.evaluator, cfg.trial, cfg.metrics,
                                        cfg.run.threads, address=cfg.run.address,
-                                       rand=cfg.randomize)
+                                       rand=cfg.randomize, robot=cfg.robot)
         except BaseException:  # no evaluator (a Ray cluster out of reach): nothing ran
             if self._fresh:
                 self._undo_create()

@@ -397,6 +397,35 @@ def joint_speeds(trace: Trace, robot: RobotDescription, start: float
     return peak, over, commanded
 
 
+def fitness_of(v: float, dev: float, sig: float, mu: float, cfg: MetricsConfig,
+               fell_at: float | None = None, diverged_at: float | None = None) -> Fitness:
+    """The fitness of a trial's four measured terms (the paper's eq. 1): speed
+    ``v`` [mm/s], direction deviation ``dev`` [deg], accelerometer change ``sig``
+    [m/s² per reading] and frame loss ``mu``, weighted by ``cfg.weights``;
+    invalid where the trial diverged, fell (at ``fell_at`` [s]), left a term
+    unmeasured or walked off its direction. A simulated trial's terms come
+    from :func:`measure`, a real robot's from what it measured
+    (:mod:`zmpgait.evolution.robot_loop`)."""
+    w = cfg.weights
+    terms = {
+        "speed": Term(v, "mm/s", w.speed, +1.0),
+        "direction_deviation": Term(dev, "deg", w.direction, -1.0),
+        "accel_change": Term(sig, "m/s^2/reading", w.accel_change, -1.0),
+        "frame_loss": Term(mu, "1", w.frame_loss, -1.0),
+    }
+    if diverged_at is not None:
+        return Fitness(terms, valid=False,
+                       reason=f"simulation unstable at t = {diverged_at:.3f} s")
+    if fell_at is not None:
+        return Fitness(terms, valid=False, reason=f"fell at t = {fell_at:.3f} s")
+    if not all(math.isfinite(t.value) for t in terms.values()):
+        return Fitness(terms, valid=False, reason="steady part too short to measure")
+    if dev > cfg.max_direction_deviation_deg:
+        return Fitness(terms, valid=False,
+                       reason=f"not straight: δ {dev:.1f}° > {cfg.max_direction_deviation_deg:g}°")
+    return Fitness(terms, valid=True)
+
+
 def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None,
             robot: RobotDescription | None = None, backward: bool = False) -> Metrics:
     """All metrics and the fitness of one trace.
@@ -426,25 +455,7 @@ def measure(trace: Trace, period: float, cfg: MetricsConfig | None = None,
     robot = robot or ers7()
     rest_frac, load_frac = forearm_contact(trace, robot, start)
     peak, over, commanded = joint_speeds(trace, robot, start)
-    w = cfg.weights
-    terms = {
-        "speed": Term(v, "mm/s", w.speed, +1.0),
-        "direction_deviation": Term(dev, "deg", w.direction, -1.0),
-        "accel_change": Term(sig, "m/s^2/reading", w.accel_change, -1.0),
-        "frame_loss": Term(mu, "1", w.frame_loss, -1.0),
-    }
-    if diverged:
-        fit = Fitness(terms, valid=False,
-                      reason=f"simulation unstable at t = {trace.diverged_at:.3f} s")
-    elif ft is not None:
-        fit = Fitness(terms, valid=False, reason=f"fell at t = {ft:.3f} s")
-    elif not all(math.isfinite(t.value) for t in terms.values()):
-        fit = Fitness(terms, valid=False, reason="steady part too short to measure")
-    elif dev > cfg.max_direction_deviation_deg:
-        fit = Fitness(terms, valid=False,
-                      reason=f"not straight: δ {dev:.1f}° > {cfg.max_direction_deviation_deg:g}°")
-    else:
-        fit = Fitness(terms, valid=True)
+    fit = fitness_of(v, dev, sig, mu, cfg, fell_at=ft, diverged_at=trace.diverged_at)
     return Metrics(
         speed_mm_s=v,
         path_speed_mm_s=v_path,
