@@ -195,3 +195,13 @@ def test_a_run_stopped_by_its_robot_resumes_to_the_uninterrupted_result(tmp_path
     a, b = (json.loads((f / "summary.json").read_text()) for f in (out, ref))
     assert a["best_fitness"] == b["best_fitness"] and a["best_gait"] == b["best_gait"]
     assert _fitnesses(out) == _fitnesses(ref)
+
+
+@pytest.mark.e2e
+def test_raw_logs_are_measured_as_a_simulated_trial_is(tmp_path, in_process):
+    # the simulated robot answers with its accelerometer, head gyro and positions;
+    # zmpgait measures v, δ, σ, μ from them with the simulation's own functions
+    r, out = _evolve(tmp_path, "logs", "--config",
+                     str(_config(tmp_path / "c.toml", [*SIM, "--logs"])))
+    assert r.exit_code == 0, r.output
+    assert _fitnesses(out) == _fitnesses(in_process)

@@ -110,6 +110,9 @@ def robot_sim(
     once_file: Annotated[Path | None, typer.Option(
         help="record the faults done here, so that each happens once over restarts",
         dir_okay=False)] = None,
+    logs: Annotated[bool, typer.Option(
+        "--logs", help="answer with the raw logs (accelerometer, head gyro, positions) "
+        "instead of the measured terms")] = False,
 ) -> None:
     """A simulated robot behind the robot-loop protocol (docs/robot-loop.md).
 
@@ -140,5 +143,5 @@ def robot_sim(
             if not sep or at is None or at[0] < 1 or not (0 <= at[1] <= 3600):
                 raise ParameterError(f"--pause {pause!r}; allowed: TRIAL:SECONDS, e.g. 3:1.5")
         faults = Faults(noise, delay, lose, crash, at,
-                        None if once_file is None else str(once_file))
+                        None if once_file is None else str(once_file), logs)
     raise typer.Exit(serve(faults, sys.stdin, sys.stdout))

@@ -15,7 +15,8 @@ simulation (:func:`zmpgait.measure.metrics.fitness_of`). The protocol,
   ``trial`` (an id, the gait, its seed, the motion file), ``bye``;
 - program → zmpgait: ``hello`` (the protocol, how many robots it drives),
   ``pause`` (seconds to wait: a battery to change), ``result`` (the id, status
-  ``ok`` with the four terms, or ``failed`` with a reason).
+  ``ok`` with the four terms or the raw logs they are measured from,
+  :mod:`zmpgait.measure.logs`, or ``failed`` with a reason).
 
 A reply that does not come within ``timeout_s``, a line that is not the
 protocol, or a program that exits: the program is started again and the
@@ -264,16 +265,26 @@ class CommandEvaluator:
                 continue
             if kind != "result" or msg.get("id") not in by_id:
                 return f"an unexpected message {json.dumps(msg)[:80]}"
-            i = by_id.pop(msg["id"])[0]
-            results[i] = self._evaluation(msg)
+            i, _, gait, _ = by_id.pop(msg["id"])
+            results[i] = self._evaluation(msg, gait)
         return ""
 
-    def _evaluation(self, msg: dict[str, Any]) -> Evaluation:
+    def _evaluation(self, msg: dict[str, Any], gait: GaitParams) -> Evaluation:
         if msg.get("status") == "failed":
             return Evaluation(-math.inf, False, f"robot: {msg.get('reason', 'failed')}")
         terms = msg.get("terms")
+        if msg.get("status") == "ok" and terms is None and "logs" in msg:
+            from zmpgait.measure.logs import logs_from_dict, terms_of_logs
+
+            try:
+                logs = logs_from_dict(msg["logs"])
+            except ParameterError as exc:
+                return Evaluation(-math.inf, False, f"robot: {exc}")
+            terms = {**terms_of_logs(logs, gait.timing.period, self.metrics),
+                     "fell_at_s": msg["logs"].get("fell_at_s")}
         if msg.get("status") != "ok" or not isinstance(terms, dict):
-            return Evaluation(-math.inf, False, f"robot: a result without terms ({msg.get('id')})")
+            return Evaluation(-math.inf, False, f"robot: a result without terms or logs "
+                                                f"({msg.get('id')})")
         vals = []
         for k in TERMS:
             v = terms.get(k)

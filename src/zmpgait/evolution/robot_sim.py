@@ -39,6 +39,8 @@ class Faults:
         pause: (trial, seconds): a pause asked for before this trial's reply.
         once_file: a file recording the faults done, so that each happens once
             over restarts; None: each happens in every run of the program.
+        logs: answer with the raw logs (:func:`zmpgait.measure.logs.logs_of_trace`)
+            instead of the terms.
     """
 
     noise: float = 0.0
@@ -47,6 +49,7 @@ class Faults:
     crash: int = 0
     pause: tuple[int, float] | None = None
     once_file: str | None = None
+    logs: bool = False
 
 
 def _done(faults: Faults) -> dict[str, Any]:
@@ -128,7 +131,13 @@ def serve(faults: Faults, inp: IO[str] = sys.stdin, out: IO[str] = sys.stdout) -
                         terms[k] = terms[k] * (1.0 + faults.noise * float(rng.normal()))
                 terms = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                          for k, v in terms.items()}
-                reply = {"type": "result", "id": tid, "status": "ok", "terms": terms}
+                if faults.logs:
+                    from zmpgait.measure.logs import logs_of_trace
+
+                    reply = {"type": "result", "id": tid, "status": "ok",
+                             "logs": {**logs_of_trace(tr), "fell_at_s": terms["fell_at_s"]}}
+                else:
+                    reply = {"type": "result", "id": tid, "status": "ok", "terms": terms}
             if faults.pause and count == faults.pause[0] and not state.get("paused"):
                 state["paused"] = True
                 _mark(faults, state)
