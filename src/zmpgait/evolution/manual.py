@@ -22,8 +22,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO
 
-from zmpgait.evolution.evaluate import Evaluation, plannable
-from zmpgait.evolution.robot_loop import RobotLoopConfig
+from zmpgait.evolution.evaluate import Evaluation
+from zmpgait.evolution.robot_loop import RobotLoopConfig, plannable_gaits, trial_motion
 from zmpgait.gait.params import GaitParams
 from zmpgait.measure.metrics import MetricsConfig, fitness_of
 from zmpgait.sim.trial import TrialConfig
@@ -53,20 +53,7 @@ class ManualEvaluator:
         return line
 
     def plannable(self, gaits: Sequence[GaitParams]) -> list[str]:
-        from zmpgait.robot.ers7 import ers7
-
-        robot = ers7()
-        return [plannable(g, robot, self.trial) for g in gaits]
-
-    def _motion(self, gait: GaitParams, name: str) -> Path:
-        from zmpgait.gait.motion import motion_of_gait
-        from zmpgait.gait.motion_file import write_tekkotsu
-        from zmpgait.io.safefs import write_text
-        from zmpgait.robot.ers7 import ers7
-
-        cycles = max(1, math.ceil(self.trial.duration / gait.timing.period - 1e-9))
-        m = motion_of_gait(gait, ers7(), cycles, self.trial.ramp)
-        return write_text(self.motion_dir / f"{name}.mot", write_tekkotsu(m, (), gait))
+        return plannable_gaits(gaits, self.trial)
 
     def _number(self, prompt: str, lo: float, hi: float, words: dict[str, str]) -> float | str:
         while True:
@@ -89,7 +76,7 @@ class ManualEvaluator:
         for g in gaits:
             self._count += 1
             tid = f"t{self._count}"
-            path = self._motion(g, tid)
+            path = trial_motion(g, self.trial, self.motion_dir / f"{tid}.mot")
             self._out.write(f"\ntrial {tid}: play {path} and time it over {d / 1000:g} m\n")
             t = self._number(f"  time over {d / 1000:g} m [s] (f: it fell, x: not walked): ",
                              0.1, 3600.0, {"f": "it fell", "x": "not walked"})

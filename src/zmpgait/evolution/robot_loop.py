@@ -96,6 +96,31 @@ class RobotLoopConfig:
                                  "folder)")
 
 
+def plannable_gaits(gaits: Sequence[GaitParams], trial: TrialConfig) -> list[str]:
+    """Each gait's reason it cannot be planned for ``trial`` on the ERS-7 ("" if it
+    can): the screen a robot's evaluator runs here, before a robot walks it."""
+    from zmpgait.robot.ers7 import ers7
+
+    robot = ers7()
+    return [plannable(g, robot, trial) for g in gaits]
+
+
+def trial_motion(gait: GaitParams, trial: TrialConfig, path: Path) -> Path:
+    """The motion a robot plays for one trial, written to ``path``: ``trial.ramp``
+    seconds of ramp-in and of ramp-out around whole cycles covering
+    ``trial.duration``; a MotionSequence where ``path`` ends in ``.mot``, else
+    the CSV table."""
+    from zmpgait.gait.motion import motion_of_gait
+    from zmpgait.gait.motion_file import write_csv, write_tekkotsu
+    from zmpgait.io.safefs import write_text
+    from zmpgait.robot.ers7 import ers7
+
+    cycles = max(1, math.ceil(trial.duration / gait.timing.period - 1e-9))
+    m = motion_of_gait(gait, ers7(), cycles, trial.ramp)
+    write = write_tekkotsu if path.suffix == ".mot" else write_csv
+    return write_text(path, write(m, (), gait))
+
+
 class _Program:
     """The running program: its lines read by a thread, so that a read can time out."""
 
@@ -192,20 +217,7 @@ class CommandEvaluator:
         self.robots = robots if isinstance(robots, int) and robots >= 1 else 1
 
     def plannable(self, gaits: Sequence[GaitParams]) -> list[str]:
-        from zmpgait.robot.ers7 import ers7
-
-        robot = ers7()
-        return [plannable(g, robot, self.trial) for g in gaits]
-
-    def _motion(self, gait: GaitParams, name: str) -> Path:
-        from zmpgait.gait.motion import motion_of_gait
-        from zmpgait.gait.motion_file import write_csv
-        from zmpgait.io.safefs import write_text
-        from zmpgait.robot.ers7 import ers7
-
-        cycles = max(1, math.ceil(self.trial.duration / gait.timing.period - 1e-9))
-        m = motion_of_gait(gait, ers7(), cycles, self.trial.ramp)
-        return write_text(self.motion_dir / f"{name}.csv", write_csv(m, (), gait))
+        return plannable_gaits(gaits, self.trial)
 
     def evaluate(self, gaits: Sequence[GaitParams], seeds: Sequence[int]) -> list[Evaluation]:
         out: list[Evaluation | None] = [None] * len(gaits)
@@ -245,7 +257,7 @@ class CommandEvaluator:
         assert prog is not None
         by_id = {b[1]: b for b in left}
         for _i, tid, g, seed in left:
-            path = self._motion(g, tid)
+            path = trial_motion(g, self.trial, self.motion_dir / f"{tid}.csv")
             if not prog.send({"type": "trial", "id": tid, "seed": seed, "gait": g.to_dict(),
                               "motion": str(path), "motion_format": "csv"}):
                 return "the program's input is closed"
