@@ -61,7 +61,9 @@ class RobotLoopConfig:
         retries: how many times a trial is sent again, the program restarted,
             after a missing or unreadable reply or the program's exit.
         max_pause_s: the longest pause a program may ask for [s].
-        motion_dir: where the motion files go ("" = a temporary folder).
+        motion_dir: where the motion files go ("" = a temporary folder, each
+            file removed once its trial is answered; a folder given keeps them,
+            about 250 kB a trial).
         distance_mm: with ``run.evaluator = "manual"``, the distance timed [mm].
     """
 
@@ -277,8 +279,10 @@ class CommandEvaluator:
                 continue
             if kind != "result" or msg.get("id") not in by_id:
                 return f"an unexpected message {json.dumps(msg)[:80]}"
-            i, _, gait, _ = by_id.pop(msg["id"])
+            i, tid, gait, _ = by_id.pop(msg["id"])
             results[i] = self._evaluation(msg, gait)
+            if self._tmp is not None:  # a temporary motion is done with (250 kB each)
+                (self.motion_dir / f"{tid}.csv").unlink(missing_ok=True)
         return ""
 
     def _evaluation(self, msg: dict[str, Any], gait: GaitParams) -> Evaluation:
