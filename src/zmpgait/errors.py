@@ -19,3 +19,20 @@ class ParameterError(ZmpgaitError, ValueError):
 class SetupError(ZmpgaitError, OSError):
     """The machine lacks what a command needs: a display, an OpenGL backend, a
     valid ``MUJOCO_GL`` (an environment error, said whole on one line)."""
+
+
+def shown(text: str) -> str:
+    """``text`` safe to print on a terminal: control and format characters
+    (escape sequences, carriage returns, bidirectional overrides: what a file
+    could carry to rewrite the screen) shown escaped, as ``\\x1b`` or ``\\u202e``;
+    newlines and tabs kept."""
+    import unicodedata
+
+    out = []
+    for ch in text:
+        if ch in "\n\t" or unicodedata.category(ch) not in ("Cc", "Cf"):
+            out.append(ch)
+        else:
+            code = ord(ch)
+            out.append(f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}")
+    return "".join(out)

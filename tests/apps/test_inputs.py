@@ -3,6 +3,7 @@ output that must stay strict JSON; one-line errors, never a hang or a traceback.
 
 import dataclasses
 import json
+import math
 import os
 import re
 import subprocess
@@ -430,3 +431,14 @@ def test_any_bytes_as_a_gait_or_config_file_are_read_or_refused_on_one_line(tmp_
             load(f)
         except ParameterError as exc:
             assert "\n" not in str(exc) and str(f) in str(exc), str(exc)
+
+
+def test_a_threshold_that_stops_before_the_first_generation_is_refused():
+    # inf means no threshold (the default) and no objective limit; -inf would stop at once
+    from zmpgait.evolution.config import config_from_dict
+
+    with pytest.raises(ParameterError, match="-inf would stop the run before its first"):
+        config_from_dict({"ga": {"fitness_threshold": -math.inf}})
+    assert config_from_dict({"ga": {"fitness_threshold": math.inf}}).ga.fitness_threshold == \
+        math.inf
+    assert config_from_dict({"objective": {"max_frame_loss": math.inf}}).objective.plain

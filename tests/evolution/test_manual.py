@@ -66,3 +66,4 @@ def test_an_evolution_timed_by_hand_runs_and_keeps_the_answers(tmp_path):
     timed = [row for row in rows if row.get("metrics", {}).get("source") == "manual"]
     assert timed and timed[0]["metrics"]["time_s"] == 7.0
     assert "time over 2 m [s]" in r.output
+

@@ -602,3 +602,27 @@ def test_a_pool_stuck_on_a_dead_workers_cut_message_is_made_to_break():
             job.result(timeout=30)
     finally:
         pool.shutdown(wait=True)
+
+
+def test_runs_and_errors_show_a_files_control_characters_escaped(finished, tmp_path):
+    from typer.testing import CliRunner
+
+    from zmpgait.cli import app
+    from zmpgait.errors import shown
+
+    run = tmp_path / "root" / "run"
+    shutil.copytree(finished[0], run)
+    s = json.loads((run / "summary.json").read_text())
+    s["provenance"]["utc_time"] = "2026\x1b]0;pwned\x07\x1b[2J\u202e"
+    (run / "summary.json").write_text(json.dumps(s))
+    cfg = (run / "config.toml").read_text()
+    (run / "config.toml").write_text(cfg.replace('genome = "zmp"', 'genome = "zmp\\u001b[31m"'))
+    res = CliRunner().invoke(app, ["runs", str(tmp_path / "root")])
+    assert "\x1b" not in res.output and "\x07" not in res.output and "\u202e" not in res.output
+    assert res.exit_code in (0, 2), res.output
+    bad = tmp_path / "bad\x1b[2J.toml"
+    bad.write_text("[run]\nseed = -1\n")
+    res = CliRunner().invoke(app, ["evolve", "--config", str(bad), "--out",
+                                   str(tmp_path / "o")])
+    assert res.exit_code == 2 and "\x1b" not in res.output and "bad\\x1b[2J.toml" in res.output
+    assert shown("a\tb\nc\r\x7f") == "a\tb\nc\\x0d\\x7f"

@@ -53,14 +53,14 @@ def main() -> int:
             typer.echo(f"zmpgait: {signals.stopped_words(exc)}", err=True)
         return signals.exit_status(exc)
 
-    from zmpgait.errors import SetupError
+    from zmpgait.errors import SetupError, shown
     from zmpgait.io.mujoco_gl import check_mujoco_gl
 
     if not {"--help", "--version"} & set(sys.argv[1:]):
         try:  # before any command imports MuJoCo, which reads it
             check_mujoco_gl()
         except SetupError as exc:
-            typer.echo(f"zmpgait: error: {exc}", err=True)
+            typer.echo(f"zmpgait: error: {shown(str(exc))}", err=True)
             return 2
     signals.install()
     try:
@@ -88,7 +88,7 @@ def main() -> int:
             message += f" (got {given!r})"
         ctx = getattr(exc, "ctx", None)
         hint = f" (see {ctx.command_path} --help)" if ctx is not None else ""
-        typer.echo(f"zmpgait: error: {message}{hint}", err=True)
+        typer.echo(f"zmpgait: error: {shown(message + hint)}", err=True)
         return int(exc.exit_code)
     signals.done()
     if rc == 130 and signals.stop_signal() is not None:  # Typer's exit for a KeyboardInterrupt

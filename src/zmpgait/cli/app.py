@@ -10,7 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
-from zmpgait.errors import ParameterError, ZmpgaitError
+from zmpgait.errors import ParameterError, ZmpgaitError, shown
 from zmpgait.io.jsonio import dumps as strict_json
 
 app = typer.Typer(
@@ -59,16 +59,17 @@ def _echo_json_file(path: Path) -> None:
 @contextlib.contextmanager
 def user_errors() -> Iterator[None]:
     """Print a user error (the project's own, or the file system's) as one line
+    (control characters from files shown escaped, :func:`zmpgait.errors.shown`)
     and exit 2; any other exception is a bug and keeps its traceback."""
     try:
         yield
     except ZmpgaitError as exc:
-        typer.echo(f"zmpgait: error: {exc}", err=True)
+        typer.echo(f"zmpgait: error: {shown(str(exc))}", err=True)
         raise typer.Exit(2) from None
     except OSError as exc:  # the file it was about, and the errno's name (ENOSPC, ...)
         from zmpgait.io.readers import os_error_text
 
-        typer.echo(f"zmpgait: error: {os_error_text(exc)}", err=True)
+        typer.echo(f"zmpgait: error: {shown(os_error_text(exc))}", err=True)
         raise typer.Exit(2) from None
 
 

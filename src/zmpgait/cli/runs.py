@@ -11,6 +11,7 @@ from zmpgait.cli.app import (
     app,
     user_errors,
 )
+from zmpgait.errors import shown
 from zmpgait.io.jsonio import dumps as strict_json
 
 
@@ -43,10 +44,10 @@ def runs(
     with user_errors():
         if compare is not None:
             c = compare_runs(read_run(compare[0]), read_run(compare[1]))
-            typer.echo(strict_json(c, indent=1) if json_out else format_compare(c))
+            typer.echo(strict_json(c, indent=1) if json_out else shown(format_compare(c)))
             return
         found = find_runs(root)
     if json_out:
         typer.echo(strict_json({"root": str(root), "runs": [r.row() for r in found]}, indent=1))
     else:
-        typer.echo(format_runs(found, root))
+        typer.echo(shown(format_runs(found, root)))  # a file's escapes stay text

@@ -99,6 +99,9 @@ class GAConfig:
         if isinstance(ft, bool) or not isinstance(ft, int | float) or math.isnan(ft) or (
                 isinstance(ft, int) and abs(ft) > 1e300):
             raise ParameterError(f"ga.fitness_threshold = {ft!r} must be a number (inf: none)")
+        if ft == -math.inf:
+            raise ParameterError("ga.fitness_threshold = -inf; allowed: a number, or inf for "
+                                 "none (-inf would stop the run before its first generation)")
         if not isinstance(self.random_zmp_init, bool):
             raise ParameterError(f"ga.random_zmp_init = {self.random_zmp_init!r} must be true "
                                  "or false")
