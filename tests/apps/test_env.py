@@ -389,6 +389,24 @@ def test_gym_make_without_importing_zmpgait_in_the_editable_install(tmp_path):
                                   str(MAX_EPISODE_STEPS), "(30,)"]
 
 
+def test_a_look_up_before_the_import_leaves_the_hook_in_place(tmp_path):
+    """``importlib.util.find_spec("gymnasium")`` first (as a library checking for an
+    optional dependency does), then the import: the id is registered."""
+    exe = _venv_python()
+    code = ("import importlib.util, pkgutil, sys\n"
+            "assert importlib.util.find_spec('gymnasium') is not None\n"
+            "assert importlib.util.find_spec('gymnasium') is not None  # twice\n"
+            "import gymnasium as g\n"
+            "assert 'zmpgait' not in sys.modules\n"
+            "assert type(g.__spec__.loader).__name__ == 'SourceFileLoader'\n"
+            "assert not any(type(f).__name__ == '_GymnasiumFinder' for f in sys.meta_path)\n"
+            "print(g.spec('zmpgait/ERS7Walk-v0').entry_point)\n")
+    out = subprocess.run([str(exe), "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["zmpgait.envs.ers7_walk:ERS7WalkEnv"]
+
+
 def test_the_hook_registers_what_zmpgait_envs_registers():
     from zmpgait.envs import _gymnasium_hook as hook
 

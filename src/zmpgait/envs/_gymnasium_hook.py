@@ -10,7 +10,8 @@ a wheel and in an editable install.
 
 At start-up it imports nothing (``sys`` is loaded) and puts one finder first on
 ``sys.meta_path``. The finder answers only for ``gymnasium``: it takes the spec
-the other finders give, wraps its loader, and removes itself. Once Gymnasium's
+the other finders give and wraps its loader, which removes the finder when it
+runs (a look-up alone, ``importlib.util.find_spec``, leaves it in place). Once Gymnasium's
 own ``__init__`` has run, the wrapped loader calls ``gymnasium.register`` with a
 string entry point, so zmpgait and MuJoCo load only when an env is made. The
 module's ``__loader__`` and ``__spec__.loader`` stay Gymnasium's own. A failure
@@ -40,16 +41,22 @@ def _register(gymnasium):
 
 
 class _RegisteringLoader:
-    """Gymnasium's loader, registering the id once the module has executed."""
+    """Gymnasium's loader, registering the id once the module has executed (and
+    taking ``finder`` off ``sys.meta_path`` then: its work is done)."""
 
-    def __init__(self, loader):
+    def __init__(self, loader, finder=None):
         self.loader = loader
+        self.finder = finder
 
     def create_module(self, spec):
         create = getattr(self.loader, "create_module", None)
         return create(spec) if create is not None else None
 
     def exec_module(self, module):
+        try:
+            sys.meta_path.remove(self.finder)
+        except ValueError:
+            pass
         module.__loader__ = self.loader  # the module looks unhooked
         if getattr(module, "__spec__", None) is not None:
             module.__spec__.loader = self.loader
@@ -61,16 +68,15 @@ class _RegisteringLoader:
 
 
 class _GymnasiumFinder:
-    """First on ``sys.meta_path`` until ``gymnasium`` is looked up, then gone."""
+    """First on ``sys.meta_path`` until ``gymnasium`` is imported, then gone; a
+    look-up that imports nothing (``importlib.util.find_spec``) leaves it there."""
 
     def find_spec(self, fullname, path=None, target=None):
         if fullname != "gymnasium":
             return None
-        try:
-            sys.meta_path.remove(self)
-        except ValueError:
-            pass
         for finder in sys.meta_path:
+            if finder is self:
+                continue
             find = getattr(finder, "find_spec", None)
             spec = find(fullname, path, target) if find is not None else None
             if spec is not None:
@@ -78,7 +84,7 @@ class _GymnasiumFinder:
         else:
             return None  # not installed: the import fails as it would without us
         if spec.loader is not None and hasattr(spec.loader, "exec_module"):
-            spec.loader = _RegisteringLoader(spec.loader)
+            spec.loader = _RegisteringLoader(spec.loader, self)
         return spec
 
 
