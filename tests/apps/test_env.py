@@ -370,6 +370,14 @@ def _venv_python():
     return exe
 
 
+def _printed(exe, code: str, cwd) -> list[str]:
+    """What ``code`` prints (split into words), run by the venv's own Python."""
+    out = subprocess.run([str(exe), "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=cwd)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout.split()
+
+
 def test_gym_make_without_importing_zmpgait_in_the_editable_install(tmp_path):
     """The start-up hook of ``make install``'s editable install registers the id."""
     exe = _venv_python()
@@ -382,18 +390,15 @@ def test_gym_make_without_importing_zmpgait_in_the_editable_install(tmp_path):
             "e = g.make('zmpgait/ERS7Walk-v0', max_seconds=0.1)\n"
             "print(e.spec.id, e.spec.entry_point, e.spec.max_episode_steps, "
             "e.reset(seed=0)[0].shape)\n")
-    out = subprocess.run([str(exe), "-c", code], capture_output=True, text=True, timeout=60,
-                         cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.split() == [ENV_ID, "zmpgait.envs.ers7_walk:ERS7WalkEnv",
-                                  str(MAX_EPISODE_STEPS), "(30,)"]
+    assert _printed(exe, code, tmp_path) == [ENV_ID, "zmpgait.envs.ers7_walk:ERS7WalkEnv",
+                                             str(MAX_EPISODE_STEPS), "(30,)"]
 
 
 def test_a_look_up_before_the_import_leaves_the_hook_in_place(tmp_path):
     """``importlib.util.find_spec("gymnasium")`` first (as a library checking for an
     optional dependency does), then the import: the id is registered."""
     exe = _venv_python()
-    code = ("import importlib.util, pkgutil, sys\n"
+    code = ("import importlib.util, sys\n"
             "assert importlib.util.find_spec('gymnasium') is not None\n"
             "assert importlib.util.find_spec('gymnasium') is not None  # twice\n"
             "import gymnasium as g\n"
@@ -401,10 +406,7 @@ def test_a_look_up_before_the_import_leaves_the_hook_in_place(tmp_path):
             "assert type(g.__spec__.loader).__name__ == 'SourceFileLoader'\n"
             "assert not any(type(f).__name__ == '_GymnasiumFinder' for f in sys.meta_path)\n"
             "print(g.spec('zmpgait/ERS7Walk-v0').entry_point)\n")
-    out = subprocess.run([str(exe), "-c", code], capture_output=True, text=True, timeout=60,
-                         cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.split() == ["zmpgait.envs.ers7_walk:ERS7WalkEnv"]
+    assert _printed(exe, code, tmp_path) == ["zmpgait.envs.ers7_walk:ERS7WalkEnv"]
 
 
 def test_the_hook_registers_what_zmpgait_envs_registers():

@@ -63,7 +63,7 @@ class RobotLoopConfig:
         max_pause_s: the longest pause a program may ask for [s].
         motion_dir: where the motion files go ("" = a temporary folder, each
             file removed once its trial is answered; a folder given keeps them,
-            about 250 kB a trial).
+            about 230 kB a trial for a 10 s walk).
         distance_mm: with ``run.evaluator = "manual"``, the distance timed [mm].
     """
 
@@ -281,7 +281,7 @@ class CommandEvaluator:
                 return f"an unexpected message {json.dumps(msg)[:80]}"
             i, tid, gait, _ = by_id.pop(msg["id"])
             results[i] = self._evaluation(msg, gait)
-            if self._tmp is not None:  # a temporary motion is done with (250 kB each)
+            if self._tmp is not None:  # a temporary motion is done with (about 230 kB)
                 (self.motion_dir / f"{tid}.csv").unlink(missing_ok=True)
         return ""
 

@@ -13,6 +13,7 @@ asked for once (``once_file``) happens once over the program's restarts.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -108,7 +109,8 @@ def serve(faults: Faults, inp: IO[str] = sys.stdin, out: IO[str] = sys.stdout) -
                 return 3
             try:
                 gait = gait_from_dict(msg["gait"])
-                tr = sim.run_one(make_planner(gait, sim.robot), trial_seed(trial, msg))
+                tr = sim.run_one(make_planner(gait, sim.robot),  # the trial's own seed
+                                 dataclasses.replace(trial, seed=int(msg.get("seed", 0))))
             except ParameterError as exc:
                 _send(out, {"type": "result", "id": tid, "status": "failed",
                             "reason": str(exc)})
@@ -155,9 +157,3 @@ def serve(faults: Faults, inp: IO[str] = sys.stdin, out: IO[str] = sys.stdout) -
             sim.close()
     return 0
 
-
-def trial_seed(trial: Any, msg: dict[str, Any]) -> Any:
-    """The trial settings with this trial's seed (the camera noise's)."""
-    import dataclasses
-
-    return dataclasses.replace(trial, seed=int(msg.get("seed", 0)))

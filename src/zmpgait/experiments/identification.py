@@ -192,43 +192,37 @@ def weighted_quantile(x: NDArray, w: NDArray, q: Sequence[float]) -> NDArray:
 def posterior(emulator: Emulator | ScatteredEmulator, published: NDArray, errors: NDArray,
               model_error: float | None = None, refine: int = 17,
               walks: NDArray | None = None,
-              fixed: dict[int, float] | None = None,
-              log_figures: NDArray | None = None) -> Posterior:
+              fixed: dict[int, float] | None = None) -> Posterior:
     """The joint posterior of the constants (see the module doc).
 
     Args:
         emulator: the emulated log figures of the walks.
         published: ``(n_walks,)`` published figures.
-        errors: ``(n_walks,)`` their relative standard errors (0: none known
-            beyond the model error).
+        errors: ``(n_walks,)`` their relative standard errors.
         model_error: the model error; None: estimated (see the module doc).
         refine: refined grid points per axis.
         walks: boolean mask of the walks the likelihood uses (default: all).
         fixed: axis index -> value: the conditional posterior with those
             constants held there (their columns constant).
-        log_figures: the emulator's log figures at :func:`refined_points`
-            ``(axes, refine, fixed)``, where already computed (several
-            posteriors over one refined grid).
     """
     axes = emulator.axes
     points = refined_points(axes, refine, fixed)
-    logf = emulator.log_figures(points) if log_figures is None else log_figures
+    logf = emulator.log_figures(points)
     y = np.log(np.asarray(published, float))
     e2 = np.asarray(errors, float) ** 2
     use = np.ones(len(y), bool) if walks is None else np.asarray(walks, bool)
-    w_k, e2u = np.ones(int(use.sum())), e2[use]
     r2 = (logf[:, use] - y[use]) ** 2
     if model_error is None:
         m2 = 0.0
-        for _ in range(50):  # the best point and the model error, to a fixed point
-            best = int(np.argmin(np.sum(w_k * r2 / np.maximum(e2u + m2, 1e-12), axis=1)))
-            new = max(0.0, float(np.sum(w_k * (r2[best] - e2u)) / np.sum(w_k)))
+        for _ in range(20):  # the best point and the model error, to a fixed point
+            best = int(np.argmin(np.sum(r2 / (e2[use] + m2), axis=1)))
+            new = max(0.0, float(np.mean(r2[best] - e2[use])))
             if abs(new - m2) < 1e-12:
                 break
             m2 = new
         model_error = float(np.sqrt(m2))
-    var = np.maximum(e2u + model_error ** 2, 1e-12)
-    logp = -0.5 * np.sum(w_k * r2 / var, axis=1)
+    var = e2[use] + model_error ** 2
+    logp = -0.5 * np.sum(r2 / var, axis=1)
     w = np.exp(logp - logp.max())
     return Posterior(tuple(axes), points, w / w.sum(), logf, model_error, refine)
 

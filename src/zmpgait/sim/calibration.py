@@ -114,7 +114,7 @@ CONSTANTS: tuple[Constant, ...] = (
              "assumption for a rubber ball on carpet pile), not identified: the walks rest "
              "on their forearms and casing (forearm load 0.99 of the fore legs' in the "
              "Normal walk), so their speeds barely depend on it (calibrate's "
-             "held_sensitivity: the fitted walks at 0.6 and 1.0)",
+             "held_sensitivity: the fitted table rows at 0.6 and 1.0)",
              _world("friction")),
 )
 """The constants: four identified (each grid's span is its prior), the pad
