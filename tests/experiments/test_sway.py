@@ -33,6 +33,10 @@ def test_the_identified_mode_walks_the_plan_within_two_frames(sim):
     assert abs(best.lag_ms) <= 16.0 and 0.85 <= best.gain <= 1.15
     assert best.lead_deg < 90.0 and ident.mode.natural_frequency > 2 * math.pi / 0.4
     assert best.cost == min(p.cost for p in ident.points)
+    # the robot's recorded mode is this command's result (rounded as recorded)
+    from zmpgait.robot.ers7 import SWAY_MODE
+    assert SWAY_MODE.natural_frequency == pytest.approx(ident.mode.natural_frequency, abs=0.01)
+    assert SWAY_MODE.damping_ratio == pytest.approx(ident.mode.damping_ratio, abs=0.002)
     # the mode, given to the robot, commands the same K: the same walk
     import dataclasses
 

@@ -35,6 +35,28 @@ def test_learning_verdict_follows_the_winners_of_every_weighting():
     assert learning_claim(_learning(tied, tied[::-1]), none).verdict == "undecided"
 
 
+def test_the_resolvable_difference_is_the_rank_tests_detectable_shift():
+    """For seeds spread as a normal distribution (its quantiles), the shift the
+    Mann-Whitney test finds at 80 % power and 0.05 is the normal theory's
+    (z_0.975 + z_0.8) s sqrt(2 / n) over the test's efficiency sqrt(3 / pi);
+    three seeds can never reach p < 0.05; the figure ignores the location."""
+    import numpy as np
+    from scipy.stats import norm
+
+    from zmpgait.experiments.weights import resolvable_difference
+
+    n = 40
+    q = 10.0 * norm.ppf((np.arange(n) + 0.5) / n)
+    expected = ((norm.ppf(0.975) + norm.ppf(0.8)) * q.std() * np.sqrt(2 / n)
+                / np.sqrt(3 / np.pi))
+    got = resolvable_difference(q, q + 3.0)
+    assert got == pytest.approx(expected, rel=0.1)
+    assert resolvable_difference(q, q - 50.0) == got
+    assert resolvable_difference(q[::4] * 2, q[::4] * 2) > 1.5 * got  # fewer seeds, wider
+    assert resolvable_difference([1.0, 2.0, 3.0], [1.0, 2.0, 3.0]) == float("inf")
+    assert np.isnan(resolvable_difference([1.0], [1.0, 2.0]))
+
+
 def _psd(z, k, own=None):
     d = {"config": {"speed": 310.0}, "cadence": "matched", "period_s": 0.4,
          "gaits": {"zmp": {"trials": [{"band": [0, 0, 0, v]} for v in z]},

@@ -174,7 +174,7 @@ def test_sway_ramps_in_without_a_jump_in_lateral_velocity(robot, kind):
 
 
 def test_the_compensated_zmp_gait_walks_its_plan(sim):
-    """The CoM follows the planned sway within three motion frames and
+    """The CoM follows the planned sway within two motion frames and
     0.85-1.15 of its size with the sway mode's inverse; commanded as planned,
     it is late by more than 50 ms, over twice as late."""
     from zmpgait.experiments.walk import run_walk
@@ -182,7 +182,7 @@ def test_the_compensated_zmp_gait_walks_its_plan(sim):
     r = run_walk(zmp_trot(), sim=sim)
     k = r.tracking
     assert k is not None and k.cycles >= 20
-    assert abs(k.sway_lag_ms) <= 24.0 and 0.85 <= k.sway_gain <= 1.15
+    assert abs(k.sway_lag_ms) <= 16.0 and 0.85 <= k.sway_gain <= 1.15
     robot = dataclasses.replace(sim.robot, sway_mode=None)
     plain = ZmpTrot(zmp_trot(), robot)
     assert plain.sway_command_gain == 1.0

@@ -20,6 +20,35 @@ def test_robot_alone_and_scene_compile(robot):
     assert [scene.actuator(i).name for i in range(12)] == list(ACTUATOR_NAMES)
 
 
+def test_each_joint_type_gets_its_own_no_load_speed(robot):
+    """speed_ratio sets J2 and J3 apart from J1: each joint's back-EMF damping is
+    the stall torque over its own no-load speed, in the compiled model and in a
+    randomised one; a ratio that is not a speed is refused."""
+    import pytest
+
+    from zmpgait.errors import ParameterError
+    from zmpgait.sim.randomize import RandomizationConfig, apply, draw
+
+    ratio = (1.0, 1.0853, 2.5)
+    r = dataclasses.replace(robot, servo=dataclasses.replace(robot.servo, speed_ratio=ratio))
+    s = r.servo
+    cfg = RandomizationConfig(servo_band=0.1)
+    m0 = build_model(r)
+    from zmpgait.sim.randomize import robot_bodies
+
+    for m in (m0, apply(m0, draw(cfg, 3, len(robot_bodies(m0)), m0.nu), cfg, s)):
+        for leg in LEGS:
+            d = [m.dof_damping[m.jnt_dofadr[m.joint(f"{leg}_{n}").id]] for n in JOINTS]
+            np.testing.assert_allclose(d[1] / d[0], 1 / ratio[1], rtol=1e-9)
+            np.testing.assert_allclose(d[2] / d[0], 1 / ratio[2], rtol=1e-9)
+    m = build_model(r)
+    np.testing.assert_allclose(m.dof_damping[m.jnt_dofadr[m.joint("lf_j3").id]],
+                               s.stall_torque / (s.no_load_speed * 2.5), rtol=1e-12)
+    for bad in ((1.0, 0.0, 1.0), (1.0, float("nan"), 1.0), (1.0, 1.0)):
+        with pytest.raises(ParameterError, match=r"servo\.speed_ratio"):
+            dataclasses.replace(robot.servo, speed_ratio=bad)
+
+
 def test_constants_match_compiled_model(robot):
     m = build_model(robot)
     d = mujoco.MjData(m)

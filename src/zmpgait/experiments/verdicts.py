@@ -93,7 +93,8 @@ def learning_claim(learning: dict[str, Any], weights: dict[str, Any] | None = No
     lo, hi = default["interval"]
     ours = (f"ZMP − kinematic best fitness, median over {len(z)} seeds: "
             f"{default['median_difference']:+.1f} [{lo:+.1f}, {hi:+.1f}], "
-            f"Mann-Whitney p = {default['p_value']:.2f}")
+            f"Mann-Whitney p = {default['p_value']:.2f}; these seeds resolve a difference "
+            f"of {default['resolvable_difference']:.1f} or more (80 % power)")
     if winners == {"undecided"}:
         v = "undecided"
     elif "zmp" in winners and "kinematic" in winners:

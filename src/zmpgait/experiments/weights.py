@@ -54,6 +54,8 @@ WEIGHTINGS: dict[str, FitnessWeights | None] = {
 """The weightings studied; None: normalised by the kinematic seed gait's terms."""
 ALPHA = 0.05
 """Significance level of the verdict's rank test."""
+POWER = 0.8
+"""The share of repeated comparisons a resolvable difference wins (its power)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,7 +96,8 @@ def verdict(zmp: Sequence[float], kinematic: Sequence[float], seed: int = 0
         ``median_difference`` (ZMP minus kinematic), its bootstrap 95 %
         percentile interval ``interval``, the Mann-Whitney ``p_value`` and
         ``winner``: ``zmp`` or ``kinematic`` where the interval excludes 0 on
-        that side and p < :data:`ALPHA`, else ``undecided``.
+        that side and p < :data:`ALPHA`, else ``undecided``;
+        ``resolvable_difference``: :func:`resolvable_difference` of the seeds.
     """
     from scipy import stats
 
@@ -102,7 +105,8 @@ def verdict(zmp: Sequence[float], kinematic: Sequence[float], seed: int = 0
     diff = float(np.median(z) - np.median(k))
     if z.size < 2 or k.size < 2:  # one seed: no interval, no test
         return {"median_difference": diff, "interval": [float("nan"), float("nan")],
-                "p_value": float("nan"), "winner": "undecided"}
+                "p_value": float("nan"), "winner": "undecided",
+                "resolvable_difference": float("nan")}
     res = stats.bootstrap((z, k), lambda a, b, axis=-1: np.median(a, axis=axis)
                           - np.median(b, axis=axis), n_resamples=9999,
                           confidence_level=0.95, method="percentile",
@@ -113,7 +117,59 @@ def verdict(zmp: Sequence[float], kinematic: Sequence[float], seed: int = 0
     winner = ("zmp" if decided and low > 0 else "kinematic" if decided and high < 0
               else "undecided")
     return {"median_difference": diff, "interval": [low, high], "p_value": p,
-            "winner": winner}
+            "winner": winner, "resolvable_difference": resolvable_difference(z, k, seed=seed)}
+
+
+def resolvable_difference(zmp: Sequence[float], kinematic: Sequence[float],
+                          power: float = POWER, seed: int = 0) -> float:
+    """The smallest difference of the genomes' medians that this many seeds
+    resolve: the shift of one genome's best fitness at which the two-sided
+    Mann-Whitney test at :data:`ALPHA` rejects in ``power`` of repeated
+    comparisons (``scipy.stats.power``, 2000 simulated comparisons per shift).
+
+    Each simulated comparison draws as many seeds per genome as given, from
+    that genome's own values around their median (their spread, not their
+    location), so the figure says how far apart the genomes would have to be
+    for a new set of seeds of the same spread to tell them apart; NaN with
+    fewer than 2 seeds of either or no spread at all.
+    """
+    from scipy import stats
+
+    z, k = np.asarray(zmp, float), np.asarray(kinematic, float)
+    if z.size < 2 or k.size < 2:
+        return float("nan")
+    zc, kc = z - np.median(z), k - np.median(k)
+    spread = float(max(np.ptp(z), np.ptp(k)))
+    if spread == 0.0:
+        return float("nan")
+
+    def test(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+        return stats.mannwhitneyu(x, y, axis=axis, alternative="two-sided").pvalue
+
+    def power_at(shift: float) -> float:
+        rng = np.random.default_rng(seed)  # the same draws at every shift
+
+        def rz(size: tuple[int, ...]) -> np.ndarray:
+            return rng.choice(zc, size=size) + shift
+
+        def rk(size: tuple[int, ...]) -> np.ndarray:
+            return rng.choice(kc, size=size)
+
+        res = stats.power(test, (rz, rk), (z.size, k.size), significance=ALPHA,
+                          vectorized=True, n_resamples=2000)
+        return float(res.power)
+
+    lo, hi = 0.0, spread
+    while power_at(hi) < power:
+        hi *= 2.0
+        if hi > 1e3 * spread:  # the test cannot reach ALPHA with these counts
+            return float("inf")
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if power_at(mid) >= power else (mid, hi)
+        if hi - lo <= 1e-3 * spread:
+            break
+    return hi
 
 
 def normalised_weights(evolve: EvolveConfig) -> FitnessWeights:
@@ -139,13 +195,16 @@ def normalised_weights(evolve: EvolveConfig) -> FitnessWeights:
 
 
 def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False,
-                learning: str | Path | None = None) -> dict[str, Any]:
+                learning: str | Path | None = None,
+                learning_seeds: Sequence[int] | None = None) -> dict[str, Any]:
     """Evolve both genomes under every weighting, then the verdicts and the figure.
 
     Args:
-        learning: a learning experiment's folder with the same seeds, population
-            and generations; the weighting equal to its weights takes its runs
+        learning: a learning experiment's folder with the same population and
+            generations; the weighting equal to its weights takes its runs
             (resumed or re-summarised there, never started over).
+        learning_seeds: that experiment's seeds (default: ``cfg.seeds``); the
+            other weightings are evolved over ``cfg.seeds``.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -154,17 +213,18 @@ def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False,
         w = WEIGHTINGS[name] or normalised_weights(cfg.evolve)
         evolve = dataclasses.replace(cfg.evolve, metrics=dataclasses.replace(
             cfg.evolve.metrics, weights=w))
-        folder, again = out / name, force
+        folder, again, seeds = out / name, force, tuple(cfg.seeds)
         if learning is not None and w == cfg.evolve.metrics.weights:
             folder, again = Path(learning), False
-        learn = run_learning(LearningConfig(seeds=cfg.seeds, population=cfg.population,
+            seeds = tuple(learning_seeds if learning_seeds is not None else cfg.seeds)
+        learn = run_learning(LearningConfig(seeds=seeds, population=cfg.population,
                                             generations=cfg.generations, evolve=evolve),
                              folder, force=again)
         best = {g: [r["best_fitness"] for r in d["runs"]] for g, d in learn["genomes"].items()}
         speed = {g: [r["best_speed_mm_s"] for r in d["runs"]]
                  for g, d in learn["genomes"].items()}
         rows.append({"weighting": name, "weights": dataclasses.asdict(w),
-                     "folder": str(folder),
+                     "folder": str(folder), "seeds": list(seeds),
                      "screened_share": {g: [r["screened_share"] for r in d["runs"]]
                                         for g, d in learn["genomes"].items()},
                      "best_fitness": best, "best_speed_mm_s": speed,
@@ -183,14 +243,21 @@ def run_weights(cfg: WeightStudyConfig, out: str | Path, force: bool = False,
 def format_weights(data: dict[str, Any]) -> str:
     """Markdown table of the verdict per weighting."""
     lines = ["## Fitness-weight study", "",
-             f"Both genomes, seeds {data['config']['seeds']}, population "
-             f"{data['config']['population']}, {data['config']['generations']} generations.",
-             "", "| weighting | ZMP best (median) | kinematic best (median) | difference "
-             "[bootstrap 95 %] | Mann-Whitney p | winner |", "|---|---|---|---|---|---|"]
+             f"Both genomes, seeds {data['config']['seeds']} (a weighting's own where its "
+             f"row says), population {data['config']['population']}, "
+             f"{data['config']['generations']} generations. Resolvable: the smallest "
+             f"difference of medians these seeds resolve ({POWER:.0%} power, Mann-Whitney "
+             f"at {ALPHA}).", "",
+             "| weighting | seeds | ZMP best (median) | kinematic best (median) | difference "
+             "[bootstrap 95 %] | Mann-Whitney p | resolvable | winner |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in data["weightings"]:
         v = r["verdict"]
         z, k = r["best_fitness"]["zmp"], r["best_fitness"]["kinematic"]
-        lines.append(f"| {r['weighting']} | {np.median(z):.3g} | {np.median(k):.3g} | "
+        res = v.get("resolvable_difference", float("nan"))
+        lines.append(f"| {r['weighting']} | {len(r.get('seeds', z))} | {np.median(z):.3g} | "
+                     f"{np.median(k):.3g} | "
                      f"{v['median_difference']:+.3g} [{v['interval'][0]:+.3g}, "
-                     f"{v['interval'][1]:+.3g}] | {v['p_value']:.2f} | {v['winner']} |")
+                     f"{v['interval'][1]:+.3g}] | {v['p_value']:.2f} | {res:.3g} | "
+                     f"{v['winner']} |")
     return "\n".join(lines) + "\n"

@@ -82,11 +82,13 @@ def _configs(scale: str, evaluator: str = "process", address: str = "") -> dict[
 
     run = {"evaluator": evaluator, "address": address or None}
     if scale == "paper":
+        # Fig. 4 over ten seeds (what make paper's half hour allows); the two other
+        # weightings over the first five
         seeds, pop, gens = (0, 1, 2, 3, 4), 20, 20
         evolve = EvolveConfig().with_overrides(**run)
         return {
-            "learning": LearningConfig(seeds=seeds, population=pop, generations=gens,
-                                       evolve=evolve),
+            "learning": LearningConfig(seeds=tuple(range(10)), population=pop,
+                                       generations=gens, evolve=evolve),
             # the default weighting (from learning), the earlier per-second
             # reading and its σ × 0.1; `experiment weights` runs the others
             "weights": WeightStudyConfig(weightings=("robot", "per-second", "per-second-0.1"),
@@ -149,7 +151,8 @@ def run_paper(cfg: PaperConfig, out: str | Path,
         elif step == "weights":
             from zmpgait.experiments.weights import run_weights
 
-            run_weights(confs["weights"], folder, learning=out / "learning")
+            run_weights(confs["weights"], folder, learning=out / "learning",
+                        learning_seeds=confs["learning"].seeds)
         elif step == "start":
             from zmpgait.experiments.start import run_start
 

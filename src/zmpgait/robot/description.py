@@ -4,6 +4,7 @@ that holds them (units SI; the ERS-7's values are in :mod:`zmpgait.robot.ers7`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from math import radians
 
@@ -148,9 +149,12 @@ class ServoModel:
         servo_period: PID sample period T_s [s].
         gain_scale: g [1/rad per OPEN-R P unit].
         stall_torque: [N·m] at the joint.
-        no_load_speed: [rad/s] at the joint.
+        no_load_speed: [rad/s] at the joint (J1's, where ``speed_ratio`` sets
+            the others apart).
         armature: reflected rotor inertia [kg·m²].
         frictionloss: gearbox dry friction [N·m].
+        speed_ratio: each joint type's no-load speed (J1, J2, J3) over
+            ``no_load_speed`` (default: one speed for all).
     """
 
     pid_gains: tuple[tuple[float, float, float], ...]
@@ -160,6 +164,13 @@ class ServoModel:
     no_load_speed: float
     armature: float
     frictionloss: float
+    speed_ratio: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if len(self.speed_ratio) != 3 or not all(
+                math.isfinite(r) and r > 0 for r in self.speed_ratio):
+            raise ParameterError(f"servo.speed_ratio = {self.speed_ratio!r}; allowed: "
+                                 "three finite ratios > 0 (J1, J2, J3)")
 
     def kp(self, joint: int) -> float:
         """Position gain of joint type ``joint`` (0 = J1 ...) [N·m/rad]."""
@@ -172,8 +183,12 @@ class ServoModel:
 
     @property
     def damping(self) -> float:
-        """Back-EMF damping tau_stall / omega_0 [N·m·s/rad]."""
-        return self.stall_torque / self.no_load_speed
+        """Back-EMF damping tau_stall / omega_0 of J1 [N·m·s/rad]."""
+        return self.damping_of(0)
+
+    def damping_of(self, joint: int) -> float:
+        """Back-EMF damping of joint type ``joint`` (0 = J1 ...) [N·m·s/rad]."""
+        return self.stall_torque / (self.no_load_speed * self.speed_ratio[joint])
 
     @property
     def torque_limit(self) -> float:

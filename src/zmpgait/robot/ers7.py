@@ -199,15 +199,16 @@ SERVO = ServoModel(
     frictionloss=0.005,  # [est] [N·m]
 )
 
-# The lateral sway mode [id]: on the identified servo, the zmp-trot preset's
-# CoM answers an uncompensated plan 68 ms late and 1.36 times too far (0.40 s
+# The lateral sway mode [id]: `zmpgait sway-mode` on this robot. Uncompensated,
+# the zmp-trot preset's CoM answers its plan more than 50 ms late (0.40 s
 # period). Walking it with the sway's fundamental led and scaled by K over a
-# grid (|K| 0.6-1.0, 40-90° of lead; docs/zmp.md), the CoM follows the plan
-# best at |K| 1.0, 80° of lead; the mode whose inverse is that K at
-# ω = 2π / 0.40 s. A physical check: the J2 servos of two stance legs (kp 4.2
-# N·m/rad at 0.1 m) hold 1.6 kg laterally at about sqrt(2 kp / L² / M -
-# g / h) = 20 rad/s.
-SWAY_MODE = SwayMode(natural_frequency=17.28, damping_ratio=0.542)
+# grid (|K| 0.6-2.4, 30-80° of lead, then a fine grid around the best;
+# docs/zmp.md), the CoM follows the plan best at |K| 1.44, 82.5° of lead
+# (14.8 ms late, 1.03 of its size); this is the mode whose inverse is that K
+# at ω = 2π / 0.40 s. A physical check: the J2 servos of two stance legs
+# (kp 4.2 N·m/rad at 0.1 m) hold 1.6 kg laterally at about
+# sqrt(2 kp / L² / M - g / h) = 20 rad/s.
+SWAY_MODE = SwayMode(natural_frequency=17.426, damping_ratio=0.7899)
 
 CONTACT = ContactModel(
     paw_radius=PAW_RADIUS,

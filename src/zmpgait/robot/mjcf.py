@@ -153,16 +153,22 @@ def _leg(parent: ET.Element, robot: RobotDescription, leg: str) -> dict[str, ET.
     lower = paw - knee
     lim = geom.limits.as_tuple()
     c = robot.contact
+    servo = robot.servo
+
+    def damping(j: int) -> dict[str, str]:  # a joint type's own back-EMF damping
+        return ({} if servo.speed_ratio[j] == 1.0
+                else {"damping": f"{servo.damping_of(j):.12g}"})
 
     rot = _sub(parent, "body", name=f"{leg}_rotator", pos=_v(hip))
     _sub(rot, "inertial", pos="0 0 0", mass=f"{geom.rotator_mass:.12g}",
          diaginertia=_v(_rod_inertia(geom.rotator_mass, 0.02, 0.012)))
     _sub(rot, "joint", name=f"{leg}_j1", axis=_v((0, -geom.j1_sign, 0)),
-         range=_v(lim[0]))
+         range=_v(lim[0]), **damping(0))
 
     thigh = _sub(rot, "body", name=f"{leg}_thigh", pos="0 0 0")
     _link_inertial(thigh, np.zeros(3), knee, geom.thigh_mass, 0.012)
-    _sub(thigh, "joint", name=f"{leg}_j2", axis=_v((side, 0, 0)), range=_v(lim[1]))
+    _sub(thigh, "joint", name=f"{leg}_j2", axis=_v((side, 0, 0)), range=_v(lim[1]),
+         **damping(1))
     # Thigh: Webots' box is 33 x 28 mm across [Wb BXFORELEG_J2]: a capsule of radius 14 mm.
     _sub(thigh, "geom", name=f"{leg}_thigh", type="capsule", size="0.014",
          fromto=_v(np.concatenate([np.zeros(3), knee])), contype=ROBOT_CONTYPE,
@@ -171,7 +177,8 @@ def _leg(parent: ET.Element, robot: RobotDescription, leg: str) -> dict[str, ET.
 
     shank = _sub(thigh, "body", name=f"{leg}_shank", pos=_v(knee))
     _link_inertial(shank, np.zeros(3), lower, geom.shank_mass, 0.010)
-    _sub(shank, "joint", name=f"{leg}_j3", axis=_v((0, -geom.j3_sign, 0)), range=_v(lim[2]))
+    _sub(shank, "joint", name=f"{leg}_j3", axis=_v((0, -geom.j3_sign, 0)), range=_v(lim[2]),
+         **damping(2))
     _sub(shank, "site", name=f"{leg}_knee", pos="0 0 0", size="0.004",
              group=HIDDEN_GROUP)
     # Lower-leg casing (the forearm of the fore legs can rest on the ground,

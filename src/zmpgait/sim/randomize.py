@@ -260,7 +260,7 @@ def apply(model: mujoco.MjModel, r: Randomization, cfg: RandomizationConfig,
             m.actuator_gainprm[a, 0] = kp
             m.actuator_biasprm[a, 1:3] = (-kp, -kv)
             m.actuator_forcerange[a] = (-s.torque_limit, s.torque_limit)
-            m.dof_damping[m.jnt_dofadr[m.actuator_trnid[a, 0]]] = s.damping
+            m.dof_damping[m.jnt_dofadr[m.actuator_trnid[a, 0]]] = s.damping_of(j)
     return m
 
 
