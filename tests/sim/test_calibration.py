@@ -154,3 +154,32 @@ def test_the_recorded_identification_comes_back_from_its_grid():
     assert fit.joint.identified().all() and fit.alternative[0].identified().all()
     assert fit.errors.sigma == pytest.approx(0.265, rel=0.01)
     assert fit.errors.rho == pytest.approx(0.933, rel=0.01)
+
+
+def test_walk_over_the_draws_is_the_walk_on_each_draws_robot():
+    """walk --draws: one trial per posterior draw; a draw of the model's own
+    constants walks exactly as the plain walk; the range spans the draws."""
+    from zmpgait.experiments.walk import run_walk, walk_over_draws
+    from zmpgait.gait.presets import zmp_trot
+    from zmpgait.sim.calibration import current_value
+    from zmpgait.sim.trial import TrialConfig
+
+    trial = TrialConfig(duration=2.0)
+    own = {n: current_value(n) for n in ("gain_scale", "no_load_speed", "stall_torque",
+                                         "casing_friction")}
+    slow = {**own, "no_load_speed": 8.0}
+    over = walk_over_draws(zmp_trot(), trial=trial, draws=(own, slow))
+    plain = run_walk(zmp_trot(), trial=trial)
+    sp = over["speed_mm_s"]
+    assert over["draws"] == 2 and over["falls"] == 0
+    assert sp["all"][0] == plain.metrics.speed_mm_s
+    assert sp["all"][1] != sp["all"][0]
+    assert min(sp["all"]) <= sp["p5"] <= sp["median"] <= sp["p95"] <= max(sp["all"])
+    assert over["speed_over_planned"]["all"][0] == plain.summary()["speed_over_planned"]
+
+
+def test_walk_draws_is_refused_with_a_motion_or_a_beacon(tmp_path):
+    res = CliRunner().invoke(app, ["walk", "--draws", "--beacon", "2"])
+    assert res.exit_code != 0 and "--draws walks the gait open loop" in res.output
+    res = CliRunner().invoke(app, ["walk", "--draws", "--motion", str(tmp_path / "m.csv")])
+    assert res.exit_code != 0 and "--draws walks a planned gait" in res.output

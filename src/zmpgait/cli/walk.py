@@ -50,6 +50,10 @@ def walk(
              "as zmpgait export writes them) instead of planning the gait; its gait "
              "(in the file, or --gait / --preset) gives the planned figures",
         dir_okay=False)] = None,
+    draws: Annotated[bool, typer.Option(
+        "--draws", help="also walk the gait on each recorded posterior draw of the model's "
+                        "constants and report the speed's 5-95 % range over them (the "
+                        "model's own uncertainty)")] = False,
 ) -> None:
     """Walk a gait on the default carpet and print its metrics."""
     from zmpgait.experiments.walk import resolve_gait, run_walk, write_walk
@@ -69,6 +73,12 @@ def walk(
         if forward is not None and speed is not None and forward != speed:
             raise ParameterError(f"--forward {forward:g} and --speed {speed:g} differ; they "
                                  "are the same command (forward speed [mm/s]): give one")
+        if draws and motion is not None:
+            raise ParameterError("--draws walks a planned gait on the model's draws; "
+                                 "with --motion leave it out")
+        if draws and beacon is not None:
+            raise ParameterError("--draws walks the gait open loop; with --beacon leave "
+                                 "it out")
         if motion is not None:
             result = _walk_motion(motion, preset, gait, duration, seed,
                                   {"--planner": planner, "--speed": speed, "--forward": forward,
@@ -81,17 +91,27 @@ def walk(
             steer = None if beacon is None else Beacon(distance_m=beacon)
             result = run_walk(g, planner, TrialConfig(duration=duration, seed=seed),
                               beacon=steer)
+        over = None
+        if draws:
+            from zmpgait.experiments.walk import walk_over_draws
+
+            over = walk_over_draws(result.gait, result.planner,
+                                   TrialConfig(duration=duration, seed=seed))
         if out is not None:
             write_walk(result, out)
         if video is not None:
             write_walk_video(result, video, progress=True)
     summary = result.summary()
+    if over is not None:
+        summary["over_draws"] = over
     if json_out:
         from zmpgait.io.provenance import provenance
 
         typer.echo(strict_json({**summary, "provenance": provenance()}))
         return
     typer.echo(format_metrics(summary, lateral=left is not None, turning=turn is not None))
+    if over is not None:
+        typer.echo(format_draws(over))
     if out is not None:
         typer.echo(f"wrote {out}/metrics.json, gait.toml, trace.npz, walk.png")
     if video is not None:
@@ -117,6 +137,17 @@ def _walk_motion(motion: Path, preset: str | None, gait: Path | None, duration: 
                              "writes one in its header); give --gait FILE or --preset NAME "
                              "for its period and planned speed")
     return run_motion(m, g, duration, seed)
+
+
+def format_draws(over: dict) -> str:
+    """One line of ``walk --draws``: the speed's median and 5-95 % range."""
+    sp, ra = over["speed_mm_s"], over["speed_over_planned"]
+    if sp["median"] is None:
+        return f"{'over the model draws':26s} every one of {over['draws']} draws fell"
+    return (f"{'over the model draws':26s} {sp['median']:.1f} mm/s [{sp['p5']:.1f}, "
+            f"{sp['p95']:.1f}] (5-95 %), path speed / planned {ra['median']:.2f} "
+            f"[{ra['p5']:.2f}, {ra['p95']:.2f}]; {over['draws']} draws, "
+            f"{over['falls']} fell")
 
 
 def _num(value: float | None, fmt: str) -> str:

@@ -122,6 +122,51 @@ def run_walk(gait: GaitParams, planner: str | None = None, trial: TrialConfig | 
                       tracking=tracking(out, gait, sim.robot, metrics))
 
 
+def walk_over_draws(gait: GaitParams, planner: str | None = None,
+                    trial: TrialConfig | None = None,
+                    draws: tuple[dict[str, float], ...] | None = None) -> dict[str, object]:
+    """``gait`` walked on each joint posterior draw of the model's constants
+    (default: the identification's recorded draws,
+    :func:`zmpgait.sim.calibration.recorded_draws`), one trial each: how far
+    the model's own uncertainty moves its speed.
+
+    Returns:
+        ``draws`` (how many), ``falls``, ``speed_mm_s`` and
+        ``speed_over_planned``, each with ``median``, ``p5``, ``p95`` (over the
+        draws that did not fall; None if all fell) and ``all`` (one per draw,
+        None where it fell or the gait could not be planned).
+    """
+    from zmpgait.sim.calibration import recorded_draws, variant_of
+
+    planner = planner or gait.planner
+    trial = trial or TrialConfig()
+    draws = draws if draws is not None else recorded_draws()
+    speeds: list[float | None] = []
+    ratios: list[float | None] = []
+    for values in draws:
+        robot, world = variant_of(values)
+        with Simulator(robot=robot, world=world, nthread=0) as sim:
+            try:
+                r = run_walk(gait, planner, trial, sim=sim)
+            except InfeasibleGait:
+                speeds.append(None)
+                ratios.append(None)
+                continue
+        fell = bool(r.metrics.fell)
+        summary = r.summary()
+        speeds.append(None if fell else float(r.metrics.speed_mm_s))
+        ratio = summary.get("speed_over_planned")
+        ratios.append(None if fell or ratio is None else float(ratio))
+
+    def spread(values: list[float | None]) -> dict[str, object]:
+        ok = np.array([v for v in values if v is not None and math.isfinite(v)], float)
+        q = ([float(np.median(ok)), float(np.quantile(ok, 0.05)), float(np.quantile(ok, 0.95))]
+             if ok.size else [None, None, None])
+        return {"median": q[0], "p5": q[1], "p95": q[2], "all": values}
+    return {"draws": len(draws), "falls": sum(v is None for v in speeds),
+            "speed_mm_s": spread(speeds), "speed_over_planned": spread(ratios)}
+
+
 def run_motion(motion: Motion, gait: GaitParams, duration: float | None = None,
                seed: int = 0, metrics: MetricsConfig | None = None,
                sim: Simulator | None = None) -> WalkResult:
