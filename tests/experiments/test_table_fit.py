@@ -5,7 +5,13 @@ coarse-to-fine design against the full grid's posterior."""
 import numpy as np
 import pytest
 
-from zmpgait.experiments.identification import Axis, Emulator, from_unit_cube, table_posterior
+from zmpgait.experiments.identification import (
+    Axis,
+    Emulator,
+    ScatteredEmulator,
+    from_unit_cube,
+    table_posterior,
+)
 from zmpgait.experiments.table_fit import (
     Rows,
     check_emulator,
@@ -137,3 +143,35 @@ def test_the_report_compares_each_peak_and_fall_with_the_robots():
     r = TableResult(flat, tuple(TablePoint(p.command, p.speed, p.speed, False)
                                 for p in pts[:3]))
     assert tables_report([r], _rows(1), None, {})["tables"][0]["falls_agree"] is None
+
+
+def test_later_stages_walk_around_the_best_walked_point():
+    """walked_best picks the point whose walked rows fit best; each later stage's
+    box holds that point's neighbourhood whatever the emulator's posterior says."""
+    import re
+
+    from zmpgait.experiments.identification import TableErrors, unit_cube
+    from zmpgait.experiments.table_fit import MARGIN, walked_best
+
+    rows = _rows(3)
+    rng = np.random.default_rng(2)
+    figs = rows.published * np.exp(rng.normal(0, 0.3, (6, len(rows.published))))
+    figs[4] = rows.published * 1.01
+    figs[2, :3] = np.nan  # a fall counts as the floor speed, not as a fit
+    errors = TableErrors(0.1, 0.5, 0.05)
+    assert walked_best(rows, figs, errors) == 4
+    walk = _linear_model(rows, seed=3)
+    said = []
+    pts, stage, figs = run_design(AXES, rows, walk, stages=(16, 16, 8), say=said.append)
+    for s in (2, 3):
+        before = stage < s
+        _, e = table_posterior(ScatteredEmulator(AXES, pts[before], figs[before]),
+                               rows.published, rows.groups(), 13)
+        best = unit_cube(AXES, pts[before][[walked_best(rows, figs[before], e)]])[0]
+        line = next(m for m in said if m.startswith(f"stage {s}:"))
+        ends = np.array([[float(x) for x in re.findall(rf"{a.name} (\S+)-(\S+?)(?:,|$)",
+                                                        line)[0]] for a in AXES])
+        box = unit_cube(AXES, ends.T)
+        tol = 1e-2  # the message's three figures
+        assert np.all(box[0] <= np.maximum(best - MARGIN, 0) + tol)
+        assert np.all(box[1] >= np.minimum(best + MARGIN, 1) - tol)

@@ -12,8 +12,11 @@ hours. Instead:
    (:class:`zmpgait.experiments.identification.ScatteredEmulator`, SciPy's
    radial basis functions);
 3. **later stages**: the posterior on that emulator gives the box holding 98 %
-   of each constant's mass; a new Sobol design walks it, and the emulator is
-   refitted on every point walked so far;
+   of each constant's mass, widened to take in the neighbourhood of the best
+   point walked so far (:func:`walked_best`: the emulator between 40
+   scattered points can miss the likelihood's mode that a walked point has
+   found); a new Sobol design walks it, and the emulator is refitted on every
+   point walked so far;
 4. **posterior**: the final emulator on a refined grid, under an error model
    of tables (:class:`zmpgait.experiments.identification.TableErrors`): a
    row's log error is its table's common offset (the robot, the day, the
@@ -39,14 +42,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zmpgait.experiments.identification import (
+    FLOOR_MM_S,
     Axis,
     Posterior,
     ScatteredEmulator,
     TableErrors,
+    _quadratic,
     credible_box,
     design,
     from_unit_cube,
     table_posterior,
+    unit_cube,
 )
 from zmpgait.experiments.table_walks import TableResult, builder_of, simulate_tables
 from zmpgait.gait.tables import Table, tables
@@ -150,6 +156,16 @@ class TableFit:
     alternative: tuple[Posterior, TableErrors] | None = None
 
 
+def walked_best(rows: Rows, figures: NDArray, errors: TableErrors) -> int:
+    """The walked point whose own figures fit the published rows best under
+    ``errors`` (the smallest quadratic form; a fall counts as the emulator's
+    floor speed)."""
+    f = np.asarray(figures, float)
+    logf = np.log(np.where(np.isfinite(f) & (f > 0), f, FLOOR_MM_S))
+    q, _ = _quadratic(logf - np.log(rows.published), rows.groups(), errors)
+    return int(np.argmin(q))
+
+
 def run_design(axes: Sequence[Axis], rows: Rows, walk: Callable[[NDArray], NDArray],
                stages: Sequence[int] = STAGES, refine: int = 13,
                say: Callable[[str], None] = lambda _m: None
@@ -164,8 +180,12 @@ def run_design(axes: Sequence[Axis], rows: Rows, walk: Callable[[NDArray], NDArr
             new = design(axes, n, seed=0)
         else:
             emu = ScatteredEmulator(axes, np.array(points), np.array(figures))
-            post, _errors = table_posterior(emu, rows.published, rows.groups(), refine)
+            post, errors = table_posterior(emu, rows.published, rows.groups(), refine)
             lo, hi = credible_box(post, MASS, MARGIN)
+            best = unit_cube(axes, np.array(points)[[walked_best(rows, np.array(figures),
+                                                                 errors)]])[0]
+            lo, hi = np.clip(np.minimum(lo, best - MARGIN), 0, 1), np.clip(
+                np.maximum(hi, best + MARGIN), 0, 1)
             new = design(axes, n, lo, hi, seed=s)
             box = from_unit_cube(axes, np.vstack([lo, hi]))
             say(f"stage {s + 1}: the posterior's box " + ", ".join(
