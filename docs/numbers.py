@@ -50,6 +50,15 @@ QUOTES = (
     ("check speed std [mm/s]", "main_job.check.speed_mm_s_std", ".0f"),
     ("check δ [°]", "main_job.check.direction_deviation_deg_mean", ".1f"),
     ("paper wall time [min]", "paper.wall_min", ".0f"),
+    ("best speed over the draws, median [mm/s]", "best_gait.over_draws.speed_mm_s.median",
+     ".0f"),
+    ("best speed over the draws, 5 % [mm/s]", "best_gait.over_draws.speed_mm_s.p5", ".0f"),
+    ("best speed over the draws, 95 % [mm/s]", "best_gait.over_draws.speed_mm_s.p95", ".0f"),
+    ("best speed over planned", "best_gait.speed_over_planned", ".2f"),
+    ("best speed over planned, 5 % of the draws",
+     "best_gait.over_draws.speed_over_planned.p5", ".2f"),
+    ("best speed over planned, 95 % of the draws",
+     "best_gait.over_draws.speed_over_planned.p95", ".2f"),
 )
 
 
@@ -88,6 +97,21 @@ def value(data: dict, path: str) -> object:
     return node
 
 
+def best_gait(path: Path) -> dict:
+    """The main job's best gait walked again (10 s, seed 0) and on each recorded
+    posterior draw of the model's constants: its speed's interval under the
+    model's own uncertainty, and its speed over its planned stride per period
+    (``zmpgait walk --gait runs/default/best_gait.toml --draws --json``)."""
+    from zmpgait.experiments.walk import resolve_gait, run_walk, walk_over_draws
+
+    gait = resolve_gait(None, path)
+    summary = run_walk(gait).summary()
+    return {"command": "zmpgait walk --gait runs/default/best_gait.toml --draws --json",
+            "speed_mm_s": summary["speed_mm_s"],
+            "speed_over_planned": summary["speed_over_planned"],
+            "over_draws": walk_over_draws(gait)}
+
+
 def build(default: Path, paper: Path) -> dict:
     """The file's content from a main-job run folder and a ``zmpgait paper`` folder."""
     import tomllib
@@ -108,6 +132,7 @@ def build(default: Path, paper: Path) -> dict:
             "provenance": s["provenance"]},
         "paper": {"command": "make paper", "source": "runs/paper/report/verdicts.json",
                   "claims": verdicts["claims"], "wall_min": wall / 60.0},
+        "best_gait": best_gait(default / "best_gait.toml"),
     }
     data["quotes"] = [{"name": n, "of": p, "format": f, "text": format(value(data, p), f)}
                       for n, p, f in QUOTES]
