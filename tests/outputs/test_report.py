@@ -27,7 +27,7 @@ def test_table_cells_with_pipes_render_as_one_table_of_the_headers_width(tmp_pat
     """A cell holding ``|Δψ|`` (which split the report's start table) stays one cell,
     in the page's HTML and in its Markdown as GitHub reads it (escaped pipes)."""
     rows = [["variant", "|Δψ| at the end", "note"], ["zmp", "0.8°", "a | b"],
-            ["kinematic", "**1.2°**", "back\\slash"]]
+            ["kinematic", "1.2°", "back\\slash"]]
     assert cell("a | b") == "a \\| b"
     blocks = [("h1", "T"), ("h2", "Start transient"),
               ("md", "## Start transient\n\nSome *text*.\n\n### Sub\n\n" + md_table(rows)),
@@ -39,6 +39,9 @@ def test_table_cells_with_pipes_render_as_one_table_of_the_headers_width(tmp_pat
     assert "<td>a | b</td>" in page and "<td>back\\slash</td>" in page
     md = to_markdown(blocks, tmp_path)
     assert "\\|Δψ\\|" in md and md.count("Start transient") == 1
+    # a table's cells are text: Markdown in them is shown, not rendered
+    page = to_html([("table", [["a"], ["**x** [l](https://e) `c`"]])], "t")
+    assert "<td>**x** [l](https://e) `c`</td>" in page
     with pytest.raises(ValueError, match="page block kind 'h4'"):
         to_html([("h4", "x")], "t")
 

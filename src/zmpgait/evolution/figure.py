@@ -32,18 +32,21 @@ def plot_learning_curve(rows: list[dict], summary: dict, path: str | Path) -> Pa
         for key, style, label in (("best", "-o", "best"), ("median", "-s", "median"),
                                   ("mean", "--", "mean (of those that walked)")):
             ax.plot(g, [r[key] for r in rows], style, ms=3.5, lw=1.5, label=label)
-        seed_f = summary.get("seed_fitness")
-        if seed_f is not None:
+        seed_f = summary.get("seed_fitness")  # the file's: a number, or not drawn
+        if isinstance(seed_f, int | float) and not isinstance(seed_f, bool) \
+                and np.isfinite(seed_f):
             ax.axhline(seed_f, color="0.5", lw=0.8, ls=":", label=f"seed gait ({seed_f:.0f})")
         ax2 = ax.twinx()
         speed = [r.get("best_speed_mm_s") for r in rows]
-        ax2.plot(g, [np.nan if s is None else s for s in speed], color="C3", lw=1, alpha=0.7)
+        ax2.plot(g, [s if isinstance(s, int | float) and not isinstance(s, bool) else np.nan
+                     for s in speed], color="C3", lw=1, alpha=0.7)
         ax2.set_ylabel("best individual's speed [mm/s]", color="C3")
         ax2.tick_params(axis="y", colors="C3")
     ax.set_xlabel("generation")
     ax.set_ylabel("fitness  v − δ − σ − μ")
     ax.legend(loc="lower right", fontsize=8)
     genome = summary.get("genome", "")
+    genome = genome.replace("$", r"\$") if isinstance(genome, str) else ""  # no mathtext
     trials = rows[-1]["trials"] if rows else 0
     ax.set_title(f"learning curve: {genome} genome, {trials} trials")
     save_figure(fig, path, dpi=110)

@@ -425,7 +425,7 @@ def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
     summary: Any = {}
     if os.path.lexists(summary_path):
         summary = read_json(summary_path, "run summary", expected="the run's summary object",
-                            error=RunFolderError)
+                            error=RunFolderError, follow=False)
     return plot_learning_curve(rows, summary, target)
 
 
@@ -441,7 +441,7 @@ def read_generations(run_dir: str | Path) -> list[dict[str, Any]]:
     out = []
     need = ("generation", "best", "median", "mean", "trials")
     # the hardened reader: a last line cut by a kill ends the log; others must be objects
-    for k, row in iter_jsonl(path, "generation log", error=RunFolderError):
+    for k, row in iter_jsonl(path, "generation log", error=RunFolderError, follow=False):
         if not all(
                 isinstance(row.get(key), int | float) and not isinstance(row.get(key), bool)
                 for key in need):

@@ -113,7 +113,8 @@ def lock_holder(folder: str | Path) -> str | None:
 def read_run(path: str | Path) -> RunInfo:
     """The :class:`RunInfo` of one run folder.
 
-    Every file is read by the hardened readers (:mod:`zmpgait.io.readers`);
+    Every file is read by the hardened readers (:mod:`zmpgait.io.readers`) as
+    the folder's own (a symbolic link is refused, never followed out of it);
     values inside them are not trusted (a field of the wrong kind shows as is).
 
     Raises:
@@ -126,27 +127,54 @@ def read_run(path: str | Path) -> RunInfo:
     cfg_file = path / "config.toml"
     if not os.path.lexists(cfg_file):
         raise ParameterError(f"{path} is not a run folder (no config.toml)")
-    config = read_toml(cfg_file, "run config")
+    config = read_toml(cfg_file, "run config", follow=False)
     last: dict[str, Any] = {}
     log = path / "generations.jsonl"
     if os.path.lexists(log):
-        for _, row in iter_jsonl(log, "generation log"):
+        for _, row in iter_jsonl(log, "generation log", follow=False):
             last = row
     summary = None
     if os.path.lexists(path / "summary.json"):
         summary = read_json(path / "summary.json", "run summary",
-                            expected="the run's summary object")
+                            expected="the run's summary object", follow=False)
     g = last.get("generation", 0)
     done = g if isinstance(g, int) and not isinstance(g, bool) else 0
     return RunInfo(path, config, done, summary, last.get("best"),
                    last.get("best_speed_mm_s"), lock_holder=lock_holder(path))
 
 
+def _config_files(root: Path, skip: str) -> list[Path]:
+    """Every ``config.toml`` at or below ``root``, sorted: walked one folder at a time
+    (no recursion, however deep the tree), never into a symbolic link to a folder
+    nor into a folder named ``skip...``; a folder that cannot be listed (its path
+    too long, no permission) is passed over."""
+    found: list[Path] = []
+    todo = [root]
+    while todo:
+        d = todo.pop()
+        try:
+            with os.scandir(d) as it:
+                entries = list(it)
+        except OSError:
+            continue
+        for e in entries:
+            try:
+                if e.is_dir(follow_symlinks=False):
+                    if not e.name.startswith(skip):
+                        todo.append(Path(e.path))
+                elif e.name == "config.toml":
+                    found.append(Path(e.path))
+            except OSError:
+                continue
+    return sorted(found)
+
+
 def find_runs(root: str | Path) -> list[RunInfo]:
     """Every run folder at or below ``root``, sorted by path.
 
     Folders that are not run folders (no ``config.toml`` beside a
-    ``generations.jsonl``) and the old runs ``--force`` set aside are skipped;
+    ``generations.jsonl``) and the old runs ``--force`` set aside are skipped,
+    links to folders are not followed (a run is listed where it is);
     a run folder whose files cannot be read is listed as ``unreadable`` with
     the reason (:attr:`RunInfo.error`), and the others are listed as ever.
     """
@@ -158,15 +186,13 @@ def find_runs(root: str | Path) -> list[RunInfo]:
     from zmpgait.io.safefs import SET_ASIDE_PREFIX
 
     found = []
-    for cfg in sorted(root.rglob("config.toml")):
-        if any(part.startswith(SET_ASIDE_PREFIX) for part in cfg.relative_to(root).parts):
-            continue  # a run put aside by --force, not a run of its own
+    for cfg in _config_files(root, skip=SET_ASIDE_PREFIX):
         if os.path.lexists(cfg.parent / "generations.jsonl"):
             try:
                 found.append(read_run(cfg.parent))
             except ParameterError as exc:
                 try:  # its config, where that is what reads
-                    config = read_toml(cfg, "run config")
+                    config = read_toml(cfg, "run config", follow=False)
                 except ParameterError:
                     config = {}
                 found.append(RunInfo(cfg.parent, config, 0, None, None, None,

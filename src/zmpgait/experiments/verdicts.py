@@ -43,14 +43,15 @@ verdict from a rule fixed here, before any data is read:
 
 from __future__ import annotations
 
-import json
 import math
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from zmpgait.errors import ParameterError
 from zmpgait.experiments.stats import ratio_interval
 
 PAPER_TOP_SPEED = 455.0
@@ -368,30 +369,55 @@ def topspeed_claim(top: dict[str, Any]) -> Claim:
 
 
 def gather(folders: list[Path]) -> dict[str, dict[str, Any]]:
-    """The experiments' data files found in ``folders``, by kind."""
+    """The experiments' data files found in ``folders``, by kind, each read as its
+    folder's own file (:func:`~zmpgait.io.readers.read_json`: no link followed, no
+    FIFO waited on, a JSON object), with its path under ``__file__`` (for messages)."""
+    from zmpgait.io.readers import read_json
+
     kinds = ("learning", "weights", "psd", "terrain", "topspeed", "start")
     out: dict[str, dict[str, Any]] = {}
     for d in folders:
         for k in kinds:
             f = Path(d) / f"{k}.json"
-            if f.exists():
-                out[k] = json.loads(f.read_text())
+            if os.path.lexists(f):
+                out[k] = read_json(f, "experiment file", follow=False,
+                                   expected=f"the {k} experiment's record (an object)")
+                out[k]["__file__"] = str(f)
     return out
 
 
+def _claim(data: dict[str, dict[str, Any]], kind: str, make: Any, *args: Any) -> Any:
+    """``make(data[kind], *args)``; a record whose fields are not those this zmpgait's
+    experiments write is one line naming its file and the field, not a traceback."""
+    try:
+        return make(data[kind], *args)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        where = data[kind].get("__file__", f"{kind}.json")
+        why = f"no field {exc}" if isinstance(exc, KeyError) else str(exc)
+        raise ParameterError(f"experiment file {where}: not a record this zmpgait's {kind} "
+                             f"experiment writes ({why[:120]}); its verdict cannot be "
+                             "drawn") from None
+
+
 def claims(data: dict[str, dict[str, Any]]) -> list[Claim]:
-    """Every claim whose data is present."""
+    """Every claim whose data is present.
+
+    Raises:
+        ParameterError: a data file lacks a field a verdict reads, or holds one of
+            another kind (one line naming the file).
+    """
     out = []
     if "learning" in data:
-        out.append(learning_claim(data["learning"], data.get("weights")))
-    if "psd" in data and {"zmp", "kinematic"} <= set(data["psd"]["gaits"]):
-        out.append(psd_claim(data["psd"]))
+        out.append(_claim(data, "learning", learning_claim, data.get("weights")))
+    psd = data.get("psd", {}).get("gaits")
+    if isinstance(psd, dict) and {"zmp", "kinematic"} <= set(psd):
+        out.append(_claim(data, "psd", psd_claim))
     if "terrain" in data:
-        c = terrain_claim(data["terrain"])
+        c = _claim(data, "terrain", terrain_claim)
         if c is not None:
             out.append(c)
     if "topspeed" in data:
-        out.append(topspeed_claim(data["topspeed"]))
+        out.append(_claim(data, "topspeed", topspeed_claim))
     return out
 
 

@@ -67,11 +67,16 @@ def provenance() -> dict[str, Any]:
 
 
 def describe(p: dict[str, Any]) -> str:
-    """One line of a provenance record, for reports and ``zmpgait runs``."""
-    commit = p.get("git_commit")
-    return (f"zmpgait {p.get('zmpgait_version')}"
+    """One line of a provenance record, for reports and ``zmpgait runs``; a field of
+    another kind than the record's own (a file's, not trusted) is shown as it is."""
+    def get(key: str) -> Any:
+        v = p.get(key) if isinstance(p, dict) else None
+        return v if isinstance(v, str) or v is None else repr(v)
+
+    commit = get("git_commit")
+    return (f"zmpgait {get('zmpgait_version')}"
             + (f" ({commit[:12]}{'+dirty' if commit.endswith('+dirty') else ''})"
                if commit else "")
-            + f", MuJoCo {p.get('mujoco_version')}, NumPy {p.get('numpy_version')}, "
-              f"SciPy {p.get('scipy_version')}, Python {p.get('python_version')} on "
-              f"{p.get('platform')}, {p.get('utc_time')}: {p.get('command')}")
+            + f", MuJoCo {get('mujoco_version')}, NumPy {get('numpy_version')}, "
+              f"SciPy {get('scipy_version')}, Python {get('python_version')} on "
+              f"{get('platform')}, {get('utc_time')}: {get('command')}")

@@ -15,7 +15,14 @@ read through this module:
   with its size before anything is allocated);
 - every way it can fail is one line naming the file and what is wrong: a
   :class:`~zmpgait.errors.ParameterError`, or the error class the caller
-  names (a run folder's :class:`~zmpgait.evolution.runfolder.RunFolderError`).
+  names (a run folder's :class:`~zmpgait.evolution.runfolder.RunFolderError`);
+- a file of a folder the project reads (a run, walk or experiment folder:
+  ``follow=False``) is read only as the folder's own: a symbolic link there is
+  refused, never followed out of the folder (checked with ``lstat`` and opened
+  with ``O_NOFOLLOW``);
+- what is read is checked where it is used: :func:`check_fields` checks the
+  fields a reader indexes (their presence and JSON kind) against a spec, and
+  says which field of which file is wrong.
 
 :func:`os_error_text` words an :class:`OSError` as one line naming its file
 (``cannot write F: No space left on device (ENOSPC)`` where Python's own
@@ -29,7 +36,9 @@ Size caps (generous: far above what the project writes):
 - :data:`LOG_MAX` 64 GiB: a JSON-lines log (read one line at a time), each
   line at most :data:`LINE_MAX` 16 MiB (a record is about 1 kB);
 - :data:`TRACE_MAX` 1 GiB: a trace ``.npz`` and the arrays it holds (a
-  10-minute trial holds about 60 MB).
+  10-minute trial holds about 60 MB);
+- :data:`MEDIA_MAX` 256 MiB: a figure or a video a page embeds (a run's
+  video is a few MB).
 """
 
 from __future__ import annotations
@@ -56,6 +65,8 @@ LINE_MAX = 16 * MiB
 """Longest line of a JSON-lines log read [bytes]."""
 TRACE_MAX = 1 * GiB
 """Largest trace ``.npz`` read, and most bytes its arrays may hold [bytes]."""
+MEDIA_MAX = 256 * MiB
+"""Largest figure or video a page embeds [bytes]."""
 
 ErrorType = type[ZmpgaitError]
 
@@ -95,9 +106,48 @@ def _why(exc: OSError) -> str:
     return exc.strerror or _one_line(str(exc))
 
 
+def link_refusal(path: str | Path, what: str, error: ErrorType = ParameterError) -> ZmpgaitError:
+    """The one-line refusal of reading a folder's file ``path`` that is a symbolic link."""
+    return error(f"{what} {path} is a symbolic link; zmpgait reads a folder's own files, "
+                 "never a link out of it (copy the file in, if it is meant to be there)")
+
+
+def own_file(path: str | Path, what: str, *, error: ErrorType = ParameterError) -> Path:
+    """``path`` as a Path if it is a regular file of its folder (not a link, a FIFO,
+    a device, a folder), for a loader that opens it by name afterwards.
+
+    Raises:
+        error: missing, a symbolic link, or not a regular file (one line naming it).
+    """
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        raise error(f"{what} {path} does not exist") from None
+    except (OSError, ValueError) as exc:
+        why = _why(exc) if isinstance(exc, OSError) else "not a usable path"
+        raise error(f"{what} {path} cannot be read ({why})") from None
+    if stat.S_ISLNK(st.st_mode):
+        raise link_refusal(path, what, error)
+    kind = _file_kind(st.st_mode)
+    if kind:
+        raise error(f"{what} {path} {kind}")
+    return path
+
+
+def is_own_file(path: str | Path) -> bool:
+    """Whether ``path`` is a regular file of its folder (not a link): what a folder's
+    reader reads (:func:`own_file`), for the ones that are optional."""
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except (OSError, ValueError):
+        return False
+
+
 @contextlib.contextmanager
 def open_regular(path: str | Path, what: str, limit: int, *, expected: str = "",
-                 error: ErrorType = ParameterError) -> Iterator[tuple[IO[bytes], int]]:
+                 error: ErrorType = ParameterError,
+                 follow: bool = True) -> Iterator[tuple[IO[bytes], int]]:
     """Open a regular file of at most ``limit`` bytes for reading: ``(file, size)``.
 
     Args:
@@ -106,26 +156,34 @@ def open_regular(path: str | Path, what: str, limit: int, *, expected: str = "",
         limit: the size cap [bytes].
         expected: what a good one is, added to a refusal ("a TOML file").
         error: the error class raised.
+        follow: False for a file of a folder the project reads (a run's): a
+            symbolic link is refused (:func:`link_refusal`), never followed.
 
     Raises:
         error: missing, unreadable, not a regular file (checked without
-            blocking: a FIFO is refused, never waited on), or larger than ``limit``.
+            blocking: a FIFO is refused, never waited on), larger than ``limit``,
+            or (``follow=False``) a symbolic link.
     """
     path = Path(path)
     hint = f"; {expected} is expected" if expected else ""
     try:
-        st = os.stat(path)
+        st = os.stat(path) if follow else os.lstat(path)
     except FileNotFoundError:
         raise error(f"{what} {path} does not exist") from None
     except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
         why = _why(exc) if isinstance(exc, OSError) else "not a usable path"
         raise error(f"{what} {path} cannot be read ({why})") from None
+    if stat.S_ISLNK(st.st_mode):
+        raise link_refusal(path, what, error)
     kind = _file_kind(st.st_mode)
     if kind:
         raise error(f"{what} {path} {kind}{hint}")
+    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+        fd = os.open(path, flags if follow else flags | os.O_NOFOLLOW)
     except OSError as exc:
+        if exc.errno == errno.ELOOP and not follow:  # made a link since the lstat
+            raise link_refusal(path, what, error) from None
         raise error(f"{what} {path} cannot be read ({_why(exc)})") from None
     try:
         st = os.fstat(fd)  # the file opened: it may have been swapped since the stat
@@ -144,9 +202,10 @@ def open_regular(path: str | Path, what: str, limit: int, *, expected: str = "",
 
 
 def read_bytes(path: str | Path, what: str, limit: int, *, expected: str = "",
-               error: ErrorType = ParameterError) -> bytes:
+               error: ErrorType = ParameterError, follow: bool = True) -> bytes:
     """The bytes of a regular file of at most ``limit`` bytes (:func:`open_regular`)."""
-    with open_regular(path, what, limit, expected=expected, error=error) as (f, _):
+    with open_regular(path, what, limit, expected=expected, error=error,
+                      follow=follow) as (f, _):
         try:
             data = f.read(limit + 1)
         except OSError as exc:
@@ -157,9 +216,9 @@ def read_bytes(path: str | Path, what: str, limit: int, *, expected: str = "",
 
 
 def read_text(path: str | Path, what: str, limit: int, *, expected: str = "",
-              error: ErrorType = ParameterError) -> str:
+              error: ErrorType = ParameterError, follow: bool = True) -> str:
     """The UTF-8 text of a regular file of at most ``limit`` bytes."""
-    data = read_bytes(path, what, limit, expected=expected, error=error)
+    data = read_bytes(path, what, limit, expected=expected, error=error, follow=follow)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -181,14 +240,14 @@ def parse_json(text: str | bytes, where: str, *, error: ErrorType = ParameterErr
 
 def read_json(path: str | Path, what: str, *, limit: int = JSON_MAX,
               kind: type | None = dict, expected: str = "",
-              error: ErrorType = ParameterError) -> Any:
+              error: ErrorType = ParameterError, follow: bool = True) -> Any:
     """A JSON file, parsed; of type ``kind`` (default: an object) unless ``kind`` is None.
 
     Raises:
         error: unreadable (:func:`open_regular`), not UTF-8, not JSON, or not
             a ``kind``; the message names the file.
     """
-    text = read_text(path, what, limit, expected=expected, error=error)
+    text = read_text(path, what, limit, expected=expected, error=error, follow=follow)
     obj = parse_json(text, f"{what} {path}", error=error)
     if kind is not None and not isinstance(obj, kind):
         want = expected or json_kind(kind())
@@ -197,8 +256,8 @@ def read_json(path: str | Path, what: str, *, limit: int = JSON_MAX,
 
 
 def iter_jsonl(path: str | Path, what: str, *, limit: int = LOG_MAX,
-               line_limit: int = LINE_MAX,
-               error: ErrorType = ParameterError) -> Iterator[tuple[int, dict[str, Any]]]:
+               line_limit: int = LINE_MAX, error: ErrorType = ParameterError,
+               follow: bool = True) -> Iterator[tuple[int, dict[str, Any]]]:
     """The records of a JSON-lines log: ``(line number, object)`` for each line.
 
     A last line without its newline that is not JSON is a line cut by a
@@ -208,7 +267,8 @@ def iter_jsonl(path: str | Path, what: str, *, limit: int = LOG_MAX,
         error: unreadable, a line over ``line_limit`` bytes, a line that is
             not JSON or not an object (named by its number).
     """
-    with open_regular(path, what, limit, expected="a JSON-lines log", error=error) as (f, _):
+    with open_regular(path, what, limit, expected="a JSON-lines log", error=error,
+                      follow=follow) as (f, _):
         k = 0
         while True:
             try:
@@ -238,9 +298,9 @@ def iter_jsonl(path: str | Path, what: str, *, limit: int = LOG_MAX,
 
 
 def read_jsonl(path: str | Path, what: str, *, limit: int = LOG_MAX,
-               error: ErrorType = ParameterError) -> list[dict[str, Any]]:
+               error: ErrorType = ParameterError, follow: bool = True) -> list[dict[str, Any]]:
     """Every record of a JSON-lines log (:func:`iter_jsonl`), in order."""
-    return [row for _, row in iter_jsonl(path, what, limit=limit, error=error)]
+    return [row for _, row in iter_jsonl(path, what, limit=limit, error=error, follow=follow)]
 
 
 def _human(n: int) -> str:
@@ -252,7 +312,7 @@ def _human(n: int) -> str:
 
 def read_npz(path: str | Path, what: str, arrays: Mapping[str, int], *,
              limit: int = TRACE_MAX, expected: str = "a .npz file",
-             error: ErrorType = ParameterError) -> dict[str, Any]:
+             error: ErrorType = ParameterError, follow: bool = True) -> dict[str, Any]:
     """The arrays ``arrays`` (name -> number of dimensions) of a ``.npz`` file,
     as float64 arrays; others in the file are not read.
 
@@ -276,7 +336,8 @@ def read_npz(path: str | Path, what: str, arrays: Mapping[str, int], *,
     where = f"{what} {path}"
     out: dict[str, Any] = {}
     budget = limit
-    with open_regular(path, what, limit, expected=expected, error=error) as (f, _):
+    with open_regular(path, what, limit, expected=expected, error=error,
+                      follow=follow) as (f, _):
         try:
             z = zipfile.ZipFile(f)
         except Exception as exc:  # zipfile raises a zoo on a damaged file
@@ -340,6 +401,79 @@ def read_npz(path: str | Path, what: str, arrays: Mapping[str, int], *,
                                                                order="F" if fortran else "C")
                 out[name] = arr.astype(np.float64)
     return out
+
+
+class Number:
+    """:func:`check_fields`' spec of a JSON number (an int or a float, not true/false)."""
+
+
+def _spec_words(spec: Any) -> str:
+    if spec is Number:
+        return "a number"
+    if isinstance(spec, dict):
+        return "an object"
+    if isinstance(spec, list):
+        return "an array"
+    return {str: "a string", bool: "true or false", int: "an integer"}.get(spec, str(spec))
+
+
+def check_fields(obj: Any, spec: Any, where: str, *, path: str = "",
+                 error: ErrorType = ParameterError) -> Any:
+    """``obj`` (parsed JSON) if it has the fields ``spec`` names, of their kinds; a
+    reader checks with it what it indexes before it indexes it.
+
+    ``spec`` is :class:`Number`, ``str``, ``bool``, ``int`` (a value of that kind);
+    ``None`` (anything); ``{"key": spec, "key?": spec}`` (an object with those
+    fields, ``?``: absent or null allowed; other fields allowed); ``{str: spec}``
+    (an object whose every value is ``spec``); ``[spec]`` or ``[spec, n]`` (an
+    array, at least ``n`` long, of ``spec`` s).
+
+    Raises:
+        error: ``{where}: field genomes.zmp.runs[0].best_fitness is a string, not a
+            number`` (or ``has no field ...``); the first field found wrong.
+    """
+    name = path or "the top level"
+
+    def wrong(want: str) -> ZmpgaitError:
+        return error(f"{where}: {'field ' + path if path else 'it'} is {json_kind(obj)}, "
+                     f"not {want}")
+
+    if spec is None:
+        return obj
+    if spec is Number:
+        if isinstance(obj, bool) or not isinstance(obj, int | float):
+            raise wrong("a number")
+    elif isinstance(spec, type):
+        if not isinstance(obj, spec) or (spec is int and isinstance(obj, bool)):
+            raise wrong(_spec_words(spec))
+    elif isinstance(spec, list):
+        if not isinstance(obj, list):
+            raise wrong("an array")
+        if len(spec) > 1 and len(obj) < spec[1]:
+            raise error(f"{where}: field {name} holds {len(obj)} values, not at least "
+                        f"{spec[1]}")
+        for i, v in enumerate(obj):
+            check_fields(v, spec[0], where, path=f"{path}[{i}]", error=error)
+    elif isinstance(spec, dict):
+        if not isinstance(obj, dict):
+            raise wrong("an object")
+        if str in spec:
+            for k, v in obj.items():
+                check_fields(v, spec[str], where, path=f"{path}.{k}" if path else str(k),
+                             error=error)
+            return obj
+        for key, sub in spec.items():
+            optional = key.endswith("?")
+            key = key.rstrip("?")
+            full = f"{path}.{key}" if path else key
+            if key not in obj or (optional and obj[key] is None):
+                if optional:
+                    continue
+                raise error(f"{where}: it has no field {full} ({_spec_words(sub)} expected)")
+            check_fields(obj[key], sub, where, path=full, error=error)
+    else:  # pragma: no cover - a spec of this module's callers
+        raise TypeError(f"check_fields: unknown spec {spec!r}")
+    return obj
 
 
 def os_error_text(exc: OSError, path: str | Path | None = None,

@@ -19,15 +19,17 @@ MAX_BYTES = TOML_MAX
 """Largest TOML file read [bytes]: this project's files are a few kB."""
 
 
-def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+def read_toml(path: str | Path, what: str, *, follow: bool = True) -> dict[str, Any]:
     """Parse a TOML file; :class:`ParameterError` says ``what`` is missing or broken.
 
     Only a regular file of at most :data:`MAX_BYTES` of UTF-8 text is read
     (:func:`~zmpgait.io.readers.read_text`: a FIFO, a device or a folder is
     refused without blocking); every way it can fail is one line naming the file.
+    ``follow=False``: a file of a folder the project reads (a run's config), where
+    a symbolic link is refused, not followed.
     """
     path = Path(path)
-    text = read_text(path, what, MAX_BYTES, expected="a TOML file")
+    text = read_text(path, what, MAX_BYTES, expected="a TOML file", follow=follow)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

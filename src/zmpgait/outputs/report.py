@@ -9,20 +9,71 @@ page opens with the verdict on each of the paper's four claims
 (:mod:`zmpgait.experiments.verdicts`, also ``verdicts.json``). With a
 learning folder, short videos of both best gaits on flat carpet and on a stick
 field are rendered (skipped, with a note, if no offscreen GL is available).
+
+The folders are read, never trusted: every file through
+:mod:`zmpgait.io.readers` as its folder's own (a symbolic link is refused with
+one line naming it, a FIFO is refused, not waited on), the fields each
+section indexes checked first (:data:`SPECS`, one line naming the file and the
+field), and every string written into the page as text.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from zmpgait.errors import ParameterError
-from zmpgait.outputs.page import Block, write_page
+from zmpgait.io.readers import JSON_MAX, Number, check_fields, own_file, read_json, read_text
+from zmpgait.outputs.page import Block, text, write_page
+
+_MD_MAX = 16 << 20
+"""Largest experiment Markdown file read [bytes] (the project's are a few kB)."""
+
+SPECS: dict[str, Any] = {
+    "learning.json": {
+        "genomes": {str: {"runs": [{"best_speed_mm_s": Number, "screened_share?": Number}],
+                          "best_fitness_median": Number, "best_fitness_min": Number,
+                          "best_fitness_max": Number}},
+        "population": None, "generations": None, "seeds": None},
+    "psd.json": {
+        "config": {"band": [Number, 2], "speed": Number, "trials": None},
+        "gaits": {str: {"matched_speed_mm_s": Number, "band_mean": [Number, 4],
+                        "band_std": [Number, 4], "total_mean": [Number, 4],
+                        "total_std": [Number, 4]}},
+        "period_s?": Number, "note?": None,
+        "ratio?": {"of": None, "band_of_means": [Number], "band_min": [Number],
+                   "band_max": [Number]},
+        "own_cadence?": {"gaits?": {str: {"period_s": Number}},
+                         "ratio?": {"band_of_means": [Number]}}},
+}
+"""The fields each experiment record's section reads, checked before it reads them
+(:func:`~zmpgait.io.readers.check_fields`); the other records' sections read
+their Markdown and, as every record's, the optional ``config`` and ``provenance``."""
+
+
+def _data(d: Path, name: str) -> dict[str, Any]:
+    """An experiment record ``d/name``: its folder's own file, a JSON object, its
+    fields checked against :data:`SPECS`."""
+    f = d / name
+    data = read_json(f, "experiment file", follow=False,
+                     expected=f"the {name} record of an experiment (an object)")
+    return check_fields(data, SPECS.get(name), f"experiment file {f}")
+
+
+def _markdown(f: Path) -> str:
+    return read_text(f, "experiment file", _MD_MAX, follow=False, expected="Markdown text")
+
+
+def _has(f: Path) -> bool:
+    """Whether ``f`` is there (a link too: it is refused when read, not passed over)."""
+    return os.path.lexists(f)
 
 
 def _learning(d: Path) -> list[Block]:
-    data = json.loads((d / "learning.json").read_text())
+    data = _data(d, "learning.json")
     rows = [["genome", "seeds", "best fitness, median [min, max]", "best speed of each seed",
              "draws screened as infeasible (per seed)"]]
     for genome, g in data["genomes"].items():
@@ -32,49 +83,53 @@ def _learning(d: Path) -> list[Block]:
                      f"{g['best_fitness_median']:.1f} [{g['best_fitness_min']:.1f}, "
                      f"{g['best_fitness_max']:.1f}]", f"{speeds} mm/s", screened])
     return [("h2", "Learning curves (paper Fig. 4)"),
-            ("p", f"Both genomes evolved by the same GA, population {data['population']}, "
-                  f"{data['generations']} generations, seeds {data['seeds']}. The paper shows "
+            ("p", f"Both genomes evolved by the same GA, population "
+                  f"{text(data['population'])}, {text(data['generations'])} generations, "
+                  f"seeds {text(data['seeds'])}. The paper shows "
                   "one run of the ZMP genome on the real robot: the best rises monotonically, "
                   "the mean does not, convergence is quick."),
             ("img", d / "learning_curves.png"), ("table", rows)]
 
 
 def _psd(d: Path) -> list[Block]:
-    data = json.loads((d / "psd.json").read_text())
+    data = _data(d, "psd.json")
     band = data["config"]["band"]
     rows = [["gait", "measured speed", f"band power {band[0]:g}-{band[1]:g} Hz, x / y / z / "
              "magnitude [(m/s²)²]", "total power, magnitude"]]
     for name, g in data["gaits"].items():
         bp = " / ".join(f"{m:.2f} ± {s:.2f}" for m, s in zip(g["band_mean"], g["band_std"],
-                                                             strict=True))
+                                                             strict=False))
         rows.append([name, f"{g['matched_speed_mm_s']:.0f} mm/s", bp,
                      f"{g['total_mean'][3]:.2f} ± {g['total_std'][3]:.2f}"])
     cadence = (f"at one period, {data['period_s']:.3f} s (same cadence)"
-               if data.get("cadence") == "matched" else
-               "each at its own period" + (f" ({data['note']})" if data.get("note") else ""))
+               if data.get("cadence") == "matched" and data.get("period_s") is not None else
+               "each at its own period"
+               + (f" ({text(data['note'])})" if data.get("note") else ""))
     blocks: list[Block] = [
         ("h2", "Acceleration spectra (paper Fig. 5)"),
         ("p", f"Both gaits brought to {data['config']['speed']:.0f} mm/s measured on flat "
-              f"carpet, {cadence}; {data['config']['trials']} seeded trials each; Welch PSD "
+              f"carpet, {cadence}; {text(data['config']['trials'])} seeded trials each; "
+              "Welch PSD "
               "of the body accelerometer. The paper: the ZMP gait's vibration is clearly "
               "lower."),
         ("img", d / "psd.png")]
-    if (d / "psd.md").exists():  # band powers below / above 1.5 f0 and the period sweep
-        blocks.append(("md", (d / "psd.md").read_text()))
-        if (d / "psd_periods.png").exists():
+    if _has(d / "psd.md"):  # band powers below / above 1.5 f0 and the period sweep
+        blocks.append(("md", _markdown(d / "psd.md")))
+        if _has(d / "psd_periods.png"):
             blocks.append(("img", d / "psd_periods.png"))
     else:
         blocks.append(("table", rows))
-    if "ratio" in data:
+    if data.get("ratio"):
         r = data["ratio"]
-        blocks.append(("p", f"Band-power ratio {r['of']} (x, y, z, magnitude): "
+        blocks.append(("p", f"Band-power ratio {text(r['of'])} (x, y, z, magnitude): "
                             + ", ".join(f"{m:.2f} [{lo:.2f}, {hi:.2f}]" for m, lo, hi in
                                         zip(r["band_of_means"], r["band_min"], r["band_max"],
-                                            strict=True))
+                                            strict=False))
                             + " (ratio of means [lowest, highest per-trial ratio])."))
     own = data.get("own_cadence")
     if own and own.get("ratio"):
-        periods = ", ".join(f"{n} {g['period_s']:.3f} s" for n, g in own["gaits"].items())
+        periods = ", ".join(f"{text(n)} {g['period_s']:.3f} s"
+                            for n, g in (own.get("gaits") or {}).items())
         blocks.append(("p", f"At their own evolved periods ({periods}) the ratio is "
                             + ", ".join(f"{m:.2f}" for m in own["ratio"]["band_of_means"])
                             + " (x, y, z, magnitude)."))
@@ -86,29 +141,29 @@ def _weights(d: Path) -> list[Block]:
                            ("p", "The learning experiment under several weightings of the "
                                  "fitness terms; per weighting, which genome reaches the "
                                  "higher best fitness over the seeds."),
-                           ("md", (d / "weights.md").read_text())]
-    if (d / "weights.png").exists():
+                           ("md", _markdown(d / "weights.md"))]
+    if _has(d / "weights.png"):
         blocks.append(("img", d / "weights.png"))
     return blocks
 
 
 def _start(d: Path) -> list[Block]:
-    return [("h2", "Start transient"), ("md", (d / "start.md").read_text()),
+    return [("h2", "Start transient"), ("md", _markdown(d / "start.md")),
             ("img", d / "start.png")]
 
 
 def _terrain(d: Path) -> list[Block]:
     blocks: list[Block] = [("h2", "Uneven ground (paper Table 1: loose sticks; fixed sticks "
                                   "as a sensitivity row)"),
-                           ("md", (d / "terrain.md").read_text())]
-    if (d / "terrain_diameter.png").exists():
+                           ("md", _markdown(d / "terrain.md"))]
+    if _has(d / "terrain_diameter.png"):
         blocks.append(("img", d / "terrain_diameter.png"))
     return blocks
 
 
 def _topspeed(d: Path) -> list[Block]:
-    blocks: list[Block] = [("h2", "Top speed"), ("md", (d / "topspeed.md").read_text())]
-    if (d / "topspeed_band.png").exists():
+    blocks: list[Block] = [("h2", "Top speed"), ("md", _markdown(d / "topspeed.md"))]
+    if _has(d / "topspeed_band.png"):
         blocks.append(("img", d / "topspeed_band.png"))
     return blocks
 
@@ -131,7 +186,7 @@ def _videos(learning: Path, out: Path) -> list[Block]:
     todo = [(g, label, world) for g in ("zmp", "kinematic") for label, world in worlds.items()]
     with bar(len(todo), "report videos", unit="video") as pbar:
         for genome, label, world in todo:
-            gait = load_gait(learning / f"best_{genome}.toml")
+            gait = load_gait(own_file(learning / f"best_{genome}.toml", "best gait"))
             path = out / f"best_{genome}_{label.replace(' ', '_')}.mp4"
             try:
                 with Simulator(world=world, nthread=0) as sim:
@@ -156,10 +211,10 @@ def paper_scale(run_dirs: list[Path]) -> str | None:
     """The scale (``paper`` or ``smoke``) recorded in the ``paper.json`` beside the folders."""
     for d in run_dirs:
         f = d.parent / "paper.json"
-        if f.is_file():
+        if _has(f):
             try:
-                scale = json.loads(f.read_text()).get("scale")
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+                scale = read_json(f, "paper record", limit=JSON_MAX, follow=False).get("scale")
+            except ParameterError:  # a link, a FIFO, not an object: no scale said
                 continue
             if isinstance(scale, str):
                 return scale
@@ -189,15 +244,15 @@ def experiment_blocks(run_dirs: list[Path], out: Path, videos: bool = True,
         atomic_write(out / "verdicts.md", table)
     learning = None
     for d in run_dirs:
-        for f in [f for f in KINDS if (d / f).exists()]:
+        for f in [f for f in KINDS if _has(d / f)]:
+            data = _data(d, f)  # first: a record that is not one is refused before its page
             blocks += KINDS[f](d)
-            data = json.loads((d / f).read_text())
             blocks.append(("code", ("configuration", json.dumps(data.get("config", {
                 k: data[k] for k in ("seeds", "population", "generations") if k in data}),
                 indent=1))))
-            if "provenance" in data:
-                blocks.append(("p", f"Data of {d.name}/{f} made by "
-                                    f"{describe(data['provenance'])}."))
+            if isinstance(data.get("provenance"), dict):
+                blocks.append(("p", f"Data of {text(f'{d.name}/{f}')} made by "
+                                    f"{text(describe(data['provenance']))}."))
             if f == "learning.json":
                 learning = d
     if videos and learning is not None:
@@ -207,9 +262,9 @@ def experiment_blocks(run_dirs: list[Path], out: Path, videos: bool = True,
 
 def _expand(folder: Path) -> list[Path]:
     """A paper folder (``paper.json``) stands for its experiment sub-folders."""
-    if (folder / "paper.json").is_file() and not any((folder / f).exists() for f in KINDS):
-        return [d for d in sorted(folder.iterdir())
-                if d.is_dir() and any((d / f).exists() for f in KINDS)]
+    if _has(folder / "paper.json") and not any(_has(folder / f) for f in KINDS):
+        return [d for d in sorted(folder.iterdir())  # its own sub-folders, not links
+                if d.is_dir() and not d.is_symlink() and any(_has(d / f) for f in KINDS)]
     return [folder]
 
 
@@ -249,7 +304,7 @@ def build_report(run_dirs: list[Path], out: Path | None = None, videos: bool = T
         return write_page(blocks, out, "report", title)
     dirs = [e for d in run_dirs for e in _expand(d)]
     for d in dirs:
-        if not any((d / f).exists() for f in KINDS):
+        if not any(_has(d / f) for f in KINDS):
             raise ParameterError(
                 f"{d} is not a run: no experiment data (one of {', '.join(KINDS)}), no "
                 "evolve run (config.toml and generations.jsonl), no walk (metrics.json, "

@@ -8,16 +8,25 @@ own ``best.mp4``, or one rendered from ``best_gait.toml``), the check of the
 best gait, the gait's parameters, the configuration and the provenance. On
 the folder ``zmpgait walk --out`` writes, :func:`walk_blocks`: the walk's
 metrics, its figure, a video rendered from its recorded trace and the gait.
+
+A folder is read, never trusted: each file is read as the folder's own (a
+symbolic link in it is refused with one line naming it, never followed out
+of it; a FIFO is refused, not waited on), each field is checked where it is
+used (a field of another kind shows as "–" or as text), and every string from
+the folder goes into the page as text (:func:`~zmpgait.outputs.page.text`,
+:func:`~zmpgait.outputs.page.code`).
 """
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from zmpgait.outputs.page import Block
+from zmpgait.io.readers import own_file
+from zmpgait.outputs.page import Block, code, text
 
 TERM_SYMBOLS = {"speed": "v", "direction_deviation": "δ", "accel_change": "σ",
                 "frame_loss": "μ"}
@@ -42,13 +51,19 @@ def is_walk_folder(folder: Path) -> bool:
 def _json(path: Path) -> dict[str, Any]:
     from zmpgait.io.readers import read_json
 
-    return read_json(path, "a JSON object")
+    return read_json(path, "a JSON object", follow=False)
 
 
 def _text(path: Path) -> str:
     from zmpgait.io.readers import TOML_MAX, read_text
 
-    return read_text(path, "a text file", TOML_MAX)  # a gait or a config
+    return read_text(path, "a text file", TOML_MAX, follow=False)  # a gait or a config
+
+
+def _dict(v: Any) -> dict[str, Any]:
+    """``v`` if it is an object (a table), else an empty one: a file's field of
+    another kind is left out, not indexed."""
+    return v if isinstance(v, dict) else {}
 
 
 def _num(v: Any, fmt: str = ".1f", unit: str = "") -> str:
@@ -80,7 +95,7 @@ def provenance_blocks(prov: Any, what: str) -> list[Block]:
 
     if not isinstance(prov, dict):
         return [("p", f"{what}: no provenance recorded.")]
-    return [("p", f"{what} was made by {describe(prov)}."),
+    return [("p", f"{what} was made by {text(describe(prov))}."),
             ("code", ("provenance", json.dumps(prov, indent=1)))]
 
 
@@ -90,14 +105,15 @@ def _state(run: Path) -> tuple[str, dict[str, Any]]:
     row = read_run(run).row()
     done, total = row.get("generations_done"), row.get("generations")
     status = str(row.get("status"))
+    done, total = text(done), text(total)
     if status == "finished":
-        line = f"Finished: {done} generations, {row.get('trials')} trials."
+        line = f"Finished: {done} generations, {text(row.get('trials'))} trials."
     elif status == "running":
         line = (f"**Running now** (a process holds its lock): generation {done} of {total} "
                 "so far; this page shows the run as it stood when the page was made.")
     else:
-        line = (f"**Stopped** after generation {done} of {total}; `zmpgait evolve --resume "
-                f"{run}` continues it exactly.")
+        line = (f"**Stopped** after generation {done} of {total}; "
+                f"{code(f'zmpgait evolve --resume {run}')} continues it exactly.")
     return line, row
 
 
@@ -108,18 +124,18 @@ def evolve_blocks(run: Path, out: Path, videos: bool = True,
 
     from zmpgait.evolution.runfolder import plot_run
 
-    line, row = _state(run)
-    summary = _json(run / "summary.json") if (run / "summary.json").is_file() else {}
+    line, row = _state(run)  # reads the config, the log and the summary, checked
+    summary = _json(run / "summary.json") if os.path.lexists(run / "summary.json") else {}
     config_text = _text(run / "config.toml")
-    cfg = tomllib.loads(config_text)
-    r = cfg.get("run", {})
-    kind = str(cfg.get("optimizer", {}).get("kind", "ga"))
+    cfg = tomllib.loads(config_text)  # read_run parsed it already
+    r = _dict(cfg.get("run"))
+    kind = str(_dict(cfg.get("optimizer")).get("kind", "ga"))
     seed_gait = summary.get("seed_gait") or r.get("seed_gait") or r.get("preset") or "its seed"
     blocks: list[Block] = [
         ("h1", f"zmpgait evolve run: {run.name}"),
-        ("p", f"Run folder `{run}`: the {r.get('genome')} genome evolved from {seed_gait} "
-              f"by {OPTIMIZERS.get(kind, kind)}, population "
-              f"{row.get('population')}, seed {row.get('seed')}, under the fitness "
+        ("p", f"Run folder {code(run)}: the {text(r.get('genome'))} genome evolved from "
+              f"{text(seed_gait)} by {text(OPTIMIZERS.get(kind, kind))}, population "
+              f"{text(row.get('population'))}, seed {text(row.get('seed'))}, under the fitness "
               "v − δ − σ − μ: v the speed [mm/s], δ the direction error [°], σ the "
               "accelerometer change between readings [m/s² per reading], μ the rate of "
               "camera frames lost to blur."),
@@ -131,14 +147,16 @@ def evolve_blocks(run: Path, out: Path, videos: bool = True,
                 ["best gait", _num(summary.get("best_fitness")),
                  _num(summary.get("best_speed_mm_s"), ".0f", "mm/s")]]
         blocks += [("h2", "Result"), ("table", rows)]
-        invalid = summary.get("invalid_trials") or {}
-        blocks.append(("p", f"{summary.get('trials')} trials in "
+        invalid = _dict(summary.get("invalid_trials"))
+        blocks.append(("p", f"{text(summary.get('trials'))} trials in "
                             f"{_num(summary.get('wall_s'), '.1f', 's')} "
                             f"({_num(summary.get('trials_per_s'), '.1f')} trials/s); "
-                            f"{summary.get('screened', 0)} of {summary.get('drawn', 0)} drawn "
+                            f"{text(summary.get('screened', 0))} of "
+                            f"{text(summary.get('drawn', 0))} drawn "
                             "gaits screened out as infeasible before a trial"
                             + ("; trials that scored nothing: " + ", ".join(
-                                f"{n} {k}" for k, n in invalid.items()) if invalid else "")
+                                f"{text(n)} {text(k)}" for k, n in invalid.items())
+                               if invalid else "")
                             + "."))
         if isinstance(summary.get("best_terms"), dict):
             blocks += [("h2", "The best gait's fitness terms"),
@@ -148,8 +166,8 @@ def evolve_blocks(run: Path, out: Path, videos: bool = True,
                    ("p", f"Best fitness so far {_num(row.get('best_fitness'))}, "
                          f"{_num(row.get('best_speed_mm_s'), '.0f', 'mm/s')}; the summary, "
                          "the check and the video come when the run finishes.")]
-    curve = run / "learning_curve.png"
-    if not curve.is_file():
+    curve = run / "learning_curve.png"  # the run's own; a link there is refused
+    if not os.path.lexists(curve):
         out.mkdir(parents=True, exist_ok=True)
         curve = plot_run(run, out / "learning_curve.png")
     blocks += [("h2", "Learning curve"),
@@ -157,7 +175,8 @@ def evolve_blocks(run: Path, out: Path, videos: bool = True,
                      "median over the gaits that walked), and the best gait's speed."),
                ("img", curve)]
     best = run / "best_gait.toml"
-    if best.is_file():
+    if os.path.lexists(best):
+        own_file(best, "best gait")
         blocks += [("h2", "The best gait walking")]
         blocks += _best_video(run, best, out, videos, log)
         check = summary.get("check")
@@ -171,8 +190,8 @@ def evolve_blocks(run: Path, out: Path, videos: bool = True,
 
 
 def _check_line(check: dict[str, Any]) -> str:
-    return (f"The check: the best gait walked {check.get('trials')} perturbed trials "
-            f"(start heading and joints jittered): {check.get('falls')} falls, "
+    return (f"The check: the best gait walked {text(check.get('trials'))} perturbed trials "
+            f"(start heading and joints jittered): {text(check.get('falls'))} falls, "
             f"{_num(check.get('speed_mm_s_mean'), '.0f')} ± "
             f"{_num(check.get('speed_mm_s_std'), '.0f')} mm/s, δ "
             f"{_num(check.get('direction_deviation_deg_mean'), '.1f')}° on average, in the "
@@ -192,13 +211,13 @@ def _verdict(check: dict[str, Any]) -> str:
     if stable is True:
         return "stable"
     if stable is False:
-        return f"not stable ({check.get('reason') or 'no reason given'})"
+        return f"not stable ({text(check.get('reason') or 'no reason given')})"
     return "no verdict recorded"
 
 
 def _best_video(run: Path, best: Path, out: Path, videos: bool,
                 log: Callable[[str], None]) -> list[Block]:
-    own = sorted(run.glob("*.mp4"))
+    own = sorted(run.glob("*.mp4"))  # read as the run's own files (page.py): no link, no FIFO
     if own:
         return [("video", (own[0], f"{own[0].name}: the best gait, as the run rendered it"))]
     if not videos:
@@ -229,8 +248,8 @@ def walk_blocks(folder: Path, out: Path, videos: bool = True,
     m = _json(folder / "metrics.json")
     blocks: list[Block] = [
         ("h1", f"zmpgait walk: {m.get('gait', folder.name)}"),
-        ("p", f"Folder `{folder}`: one trial of the gait {m.get('gait')} "
-              f"({m.get('planner')} planner), commanded "
+        ("p", f"Folder {code(folder)}: one trial of the gait {text(m.get('gait'))} "
+              f"({text(m.get('planner'))} planner), commanded "
               f"{_num(m.get('planned_speed_mm_s'), '.0f', 'mm/s')}, on the flat carpet."),
         ("h2", "Metrics"),
         ("table", [["metric", "value"],
@@ -241,7 +260,7 @@ def walk_blocks(folder: Path, out: Path, videos: bool = True,
                    ["camera frame loss μ", _num(m.get("frame_loss"), ".3g")],
                    ["fell", "yes" if m.get("fell") else "no"],
                    ["fitness v − δ − σ − μ", _num(m.get("fitness"), ".2f")]])]
-    if (folder / "walk.png").is_file():
+    if os.path.lexists(folder / "walk.png"):  # the walk's own; a link there is refused
         blocks += [("h2", "The walk"),
                    ("p", "The body's path from above, the forward speed, the "
                          "accelerometer and the paws' contacts."),
@@ -265,7 +284,7 @@ def _walk_video(folder: Path, out: Path, log: Callable[[str], None]) -> list[Blo
     if own:
         return [("video", (own[0], f"{own[0].name}"))]
     log("rendering the walk's video from its trace")
-    t, qpos = load_trace(folder / "trace.npz")
+    t, qpos = load_trace(own_file(folder / "trace.npz", "trace"))
     out.mkdir(parents=True, exist_ok=True)
     try:
         path = render_video(scene_xml(None, World()), t, qpos, out / "walk.mp4",
