@@ -219,6 +219,13 @@ def test_bad_calls_raise():
         env.step(np.zeros(11, np.float32))
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.full(12, np.nan, np.float32))
+    # a complex action (its imaginary part would be dropped), an object or text one:
+    # the dtype is named, not "NaN or infinite"
+    for bad, dtype in ((np.full(12, 0.1 + 0.5j), "complex128"),
+                       (np.array([0.1] * 11 + [None], dtype=object), "object"),
+                       (np.array(["0.1"] * 12), "<U3")):
+        with pytest.raises(ValueError, match=f"action has dtype {dtype}; an array of real"):
+            env.step(bad)
     with pytest.raises(ValueError, match="render_mode"):
         ERS7WalkEnv(render_mode="ansi")
 

@@ -39,6 +39,18 @@ def _bad_files(tmp_path):
             tmp_path / "missing.toml": "does not exist"}
 
 
+def test_a_file_too_deep_to_parse_names_its_deepest_field(tmp_path):
+    f = tmp_path / "deep.toml"
+    for text, field in (("[timing]\nperiod = " + "[" * 3000 + "0.4" + "]" * 3000, "timing.period"),
+                        ('name = "[[[" # [[[\n[locus]\nfront_lift = 20.0\n[posture]\n'
+                         "x = [\n" + "[" * 3000 + "]" * 3000 + "]\n", "posture.x"),
+                        ("a = " + "{b = " * 3000 + "1" + "}" * 3000, "a")):
+        f.write_text(text)
+        with pytest.raises(ParameterError, match=f"{f}: field {field} holds arrays or tables "
+                                                  "nested too deeply"):
+            read_toml(f, "gait file")
+
+
 def test_only_regular_utf8_files_of_bounded_size_are_read(tmp_path):
     for path, words in _bad_files(tmp_path).items():
         with pytest.raises(ParameterError, match=words) as exc:
@@ -124,6 +136,9 @@ def test_model_out_that_is_a_file_is_one_line(tmp_path):
 
 @pytest.mark.parametrize("args, words", [
     (["walk", "--duration", "abc"], "Invalid value for '--duration'"),
+    # float() takes these (10, 2); a number option does not
+    (["walk", "--duration", "1_0"], "'1_0' is not a number: digits with one '.'"),
+    (["walk", "--speed", "٢"], "'٢' is not a number"),
     (["walkk"], "No such command 'walkk'"),
     (["evolve", "--population"], "requires an argument"),
 ])

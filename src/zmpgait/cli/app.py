@@ -4,6 +4,7 @@ one-line user errors, ``--json`` output, the evaluator options, list parsers."""
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
@@ -37,6 +38,27 @@ def _main(
         help="print the version (and the git commit of a checkout) and exit")] = False,
 ) -> None:
     """Evolve and measure ZMP-planned trot gaits of a simulated AIBO ERS-7."""
+
+
+_NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?"
+                     r"|[+-]?(inf|infinity|nan)", re.IGNORECASE)
+
+
+def _plain_float(value: Any) -> float:
+    """A number as a person writes it: ASCII digits, one ``.``, an exponent, a sign
+    (or ``inf``, ``nan``). Python's ``float()`` also takes ``1_0`` (10) and other
+    scripts' digits; a number option refuses them, naming the value and what is
+    allowed."""
+    if isinstance(value, str) and not _NUMBER.fullmatch(value.strip()):
+        raise typer.BadParameter(f"{value!r} is not a number: digits with one '.', an "
+                                 "exponent such as 'e-3' and a sign are allowed (no '_', "
+                                 "no spaces inside)")
+    return float(value)
+
+
+_plain_float.__name__ = "float"  # the metavar --help shows: FLOAT
+FLOAT = _plain_float
+"""The parser of every number option (``typer.Option(parser=FLOAT)``)."""
 
 
 JsonOut = Annotated[bool, typer.Option(

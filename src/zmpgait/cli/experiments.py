@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from zmpgait.cli.app import (
+    FLOAT,
     AddressOpt,
     EvaluatorOpt,
     JsonOut,
@@ -172,12 +173,14 @@ def experiment_start(
 @experiment_app.command("psd")
 def experiment_psd(
     out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/psd"),
-    speed: Annotated[float, typer.Option(help="target measured speed [mm/s]")] = 310.0,
+    speed: Annotated[float, typer.Option(
+        parser=FLOAT, help="target measured speed [mm/s]")] = 310.0,
     gaits_from: Annotated[Path | None, typer.Option(
         "--from", help="a learning experiment folder (its best_zmp.toml and "
         "best_kinematic.toml); default: the zmp-trot and trot presets")] = None,
     trials: Annotated[int, typer.Option(min=1, help="repeated trials per gait")] = 10,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 10.0,
     periods: Annotated[list[str] | None, typer.Option(
         help="also compare both gaits at each of these common periods [s], "
              "comma-separated: --periods 0.28,0.32,0.36,0.40,0.45")] = None,
@@ -380,7 +383,8 @@ def experiment_robust(
     genome: Annotated[str, typer.Option(help="zmp (all genes) or kinematic")] = "zmp",
     aggregate: Annotated[str, typer.Option(
         help="mean or quantile of the K randomised fitnesses")] = "mean",
-    quantile: Annotated[float, typer.Option(help="q of --aggregate quantile")] = 0.25,
+    quantile: Annotated[float, typer.Option(
+        parser=FLOAT, help="q of --aggregate quantile")] = 0.25,
     seed: Annotated[int, typer.Option(min=0, help="GA seed and trial streams")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="GA seeds SEED..SEED+N-1, one pair each in OUT/seedN, compared across "

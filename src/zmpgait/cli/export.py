@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from zmpgait.cli.app import app, user_errors
+from zmpgait.cli.app import FLOAT, app, user_errors
 from zmpgait.errors import ParameterError
 
 FORMATS = ("tekkotsu", "csv")
@@ -27,7 +27,7 @@ def export(
     out: Annotated[Path | None, typer.Option(help="file to write", dir_okay=False)] = None,
     cycles: Annotated[int | None, typer.Option(
         help="whole gait cycles between the ramps (default: 10 s of walking)")] = None,
-    ramp: Annotated[float, typer.Option(
+    ramp: Annotated[float, typer.Option(parser=FLOAT,
         help="ramp-in from the standing pose and ramp-out back to it [s]")] = 1.0,
     allow_fast: Annotated[bool, typer.Option(
         "--allow-fast", help="write it although a joint steps faster than a published "
@@ -99,9 +99,9 @@ def export(
 
 @app.command(name="robot-sim")
 def robot_sim(
-    noise: Annotated[float, typer.Option(
+    noise: Annotated[float, typer.Option(parser=FLOAT,
         help="relative standard deviation of the noise on each measured term")] = 0.0,
-    delay: Annotated[float, typer.Option(help="seconds before each reply")] = 0.0,
+    delay: Annotated[float, typer.Option(parser=FLOAT, help="seconds before each reply")] = 0.0,
     lose: Annotated[int, typer.Option(help="do not answer this trial (1-based; 0: none)")] = 0,
     crash: Annotated[int, typer.Option(
         help="exit instead of answering this trial (1-based; 0: none)")] = 0,

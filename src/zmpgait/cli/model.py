@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from zmpgait.cli.app import (
+    FLOAT,
     app,
     user_errors,
 )
@@ -49,10 +50,12 @@ def view(
         help="gait preset to walk (see zmpgait walk --list-presets)")] = None,
     trace: Annotated[Path | None, typer.Option(
         help="replay this trace.npz (from zmpgait walk --out) instead", dir_okay=False)] = None,
-    speed: Annotated[float, typer.Option(help="replay speed (1: real time)")] = 1.0,
+    speed: Annotated[float, typer.Option(
+        parser=FLOAT, help="replay speed (1: real time)")] = 1.0,
     loop: Annotated[bool, typer.Option("--loop", help="replay until the window is closed")]
     = False,
-    duration: Annotated[float, typer.Option(help="walking time after the ramp [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time after the ramp [s]")] = 10.0,
 ) -> None:
     """Replay a walk in MuJoCo's viewer (needs a display).
 

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from zmpgait.cli.app import (
+    FLOAT,
     app,
     user_errors,
 )
@@ -22,7 +23,8 @@ def bench(
         "--evolve", help="time a GA population's evaluation instead")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     repeats: Annotated[int, typer.Option(min=1, help="rounds; medians are reported")] = 9,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 10.0,
     threads: Annotated[int | None, typer.Option(help="batch threads (default: all cores)")] = None,
     evaluator: Annotated[str | None, typer.Option(
         help="with --evolve: process, threaded, serial, ray or warp (default: evolve's; "
@@ -84,7 +86,8 @@ def calibrate(
     quick: Annotated[bool, typer.Option(
         help="the PG22 tables only, one stage of 8 points, 2 s walks, 2 draws, no "
              "plausibility check (a smoke run, not a calibration)")] = False,
-    duration: Annotated[float, typer.Option(help="walking time per table row [s]")] = 4.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per table row [s]")] = 4.0,
     check: Annotated[bool, typer.Option(
         "--check/--no-check", help="the plausibility check: the published walks' "
         "families at growing strides, checked for stability")] = True,
@@ -142,7 +145,8 @@ def calibrate(
 @app.command(name="sway-mode")
 def sway_mode(
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 10.0,
 ) -> None:
     """Identify the body's lateral sway mode: the command K with which the ZMP trot's
     CoM follows its planned sway (a coarse then a fine grid of K, one trial each)."""
@@ -159,7 +163,8 @@ def sway_mode(
 @app.command(name="tables")
 def tables_command(
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 6.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 6.0,
     walk: Annotated[str | None, typer.Option(
         help="only this walk's tables (normal, normal-grab, pg22, fastforward, pg31)")] = None,
     set_: Annotated[list[str] | None, typer.Option(

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from zmpgait.cli.app import (
+    FLOAT,
     JsonOut,
     app,
     user_errors,
@@ -23,17 +24,18 @@ def walk(
     gait: Annotated[Path | None, typer.Option(help="gait TOML file", dir_okay=False)] = None,
     planner: Annotated[str | None, typer.Option(
         help="gait planner: kinematic or zmp (default: the gait's own)")] = None,
-    speed: Annotated[float | None, typer.Option(
+    speed: Annotated[float | None, typer.Option(parser=FLOAT,
         help="speed command [mm/s]; sets the step length")] = None,
-    forward: Annotated[float | None, typer.Option(
+    forward: Annotated[float | None, typer.Option(parser=FLOAT,
         help="forward speed command [mm/s]: the same as --speed")] = None,
-    left: Annotated[float | None, typer.Option(
+    left: Annotated[float | None, typer.Option(parser=FLOAT,
         help="sideways speed command [mm/s], to the left (negative: right); sets the "
              "side step")] = None,
-    turn: Annotated[float | None, typer.Option(
+    turn: Annotated[float | None, typer.Option(parser=FLOAT,
         help="turn rate command [deg/s], counter-clockwise (negative: clockwise); sets "
              "the turn step")] = None,
-    duration: Annotated[float, typer.Option(help="walking time after the ramp [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time after the ramp [s]")] = 10.0,
     seed: Annotated[int, typer.Option(min=0, max=2**32 - 1,
                                       help="seed of the overhead-camera noise")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
@@ -42,7 +44,7 @@ def walk(
         help="write metrics.json, gait.toml, trace.npz, walk.png here")] = None,
     list_presets: Annotated[bool, typer.Option(
         "--list-presets", help="print the preset names, one a line, and exit")] = False,
-    beacon: Annotated[float | None, typer.Option(
+    beacon: Annotated[float | None, typer.Option(parser=FLOAT,
         help="steer at a beacon this far straight ahead [m], the turn command corrected "
              "every gait cycle, as the real robots' speeds were timed")] = None,
     motion: Annotated[Path | None, typer.Option(
@@ -202,7 +204,8 @@ def plan(
     plot: Annotated[Path, typer.Option(help="PNG file for the figure")],
     preset: Annotated[str | None, typer.Option(help="gait preset (default: zmp-trot)")] = None,
     gait: Annotated[Path | None, typer.Option(help="gait TOML file", dir_okay=False)] = None,
-    duration: Annotated[float, typer.Option(help="trial for the measured CoP [s]")] = 5.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="trial for the measured CoP [s]")] = 5.0,
     json_out: JsonOut = False,
 ) -> None:
     """Draw the ZMP plan of one gait cycle, with the measured CoP of a trial."""

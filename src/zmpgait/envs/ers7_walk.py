@@ -352,7 +352,11 @@ class ERS7WalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(self, action: NDArray) -> tuple[NDArray[np.float32], float, bool, bool, dict]:
         if self._k is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action)
+        if a.dtype.kind not in "biuf":  # complex (its imaginary part), object, text
+            raise ValueError(f"action has dtype {a.dtype}; an array of real numbers (float, "
+                             "int or bool) is expected")
+        a = a.astype(np.float64)
         if a.shape != (self.model.nu,):
             raise ValueError(f"action must have shape ({self.model.nu},), got {a.shape}")
         if not np.all(np.isfinite(a)):

@@ -37,8 +37,67 @@ def read_toml(path: str | Path, what: str, *, follow: bool = True) -> dict[str, 
     except ValueError as exc:  # e.g. an integer of more than 4300 digits
         raise ParameterError(f"{what} {path} is not valid TOML: {exc}") from None
     except RecursionError:
-        raise ParameterError(f"{what} {path} is nested too deeply to be a gait or config "
-                             "file") from None
+        field = deepest_field(text)
+        where = f": field {field} holds arrays or tables" if field else " is"
+        raise ParameterError(f"{what} {path}{where} nested too deeply to be a gait or config "
+                             "file (a field is a number, a string, or a flat list of them)"
+                             ) from None
+
+
+def deepest_field(text: str) -> str | None:
+    """The dotted name of the TOML field whose value is nested deepest in ``text``
+    (arrays or inline tables), for a message on a file too deep to parse; None if
+    none is nested. A scan of the text (quoted strings and comments passed over),
+    not a parse: it needs no recursion, however deep the nesting."""
+    table, key, field = "", "", None
+    depth = best = 0
+    i, n = 0, len(text)
+    at_line_start = True
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            at_line_start = True
+            i += 1
+            continue
+        if ch in " \t\r":
+            i += 1
+            continue
+        if ch == "#":
+            i = text.find("\n", i)
+            i = n if i < 0 else i
+            continue
+        if ch in "\"'":  # a string: to its closing quote (a basic one's escapes skipped)
+            j = i + 1
+            while j < n and text[j] != ch and text[j] != "\n":
+                j += 2 if ch == '"' and text[j] == "\\" else 1
+            i = j + 1
+            at_line_start = False
+            continue
+        if depth == 0 and at_line_start and ch == "[":  # a table header
+            end = text.find("\n", i)
+            end = n if end < 0 else end
+            table = text[i:end].strip().strip("[]").strip()
+            i = end
+            continue
+        if depth == 0 and at_line_start:  # a key, up to its '='
+            eq = text.find("=", i)
+            end = text.find("\n", i)
+            if eq < 0 or (0 <= end < eq):
+                i = n if end < 0 else end
+                continue
+            key = text[i:eq].strip()
+            i = eq + 1
+            at_line_start = False
+            continue
+        at_line_start = False
+        if ch in "[{":
+            depth += 1
+            if depth > best:
+                best, field = depth, f"{table}.{key}" if table else key
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        i += 1
+    return field if best > 1 else None
 
 
 def dumps(data: dict[str, Any]) -> str:
