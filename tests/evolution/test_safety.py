@@ -124,7 +124,8 @@ def test_a_resume_never_empties_logs_without_a_checkpoint(tmp_path, tiny):
     n = len((run / "individuals.jsonl").read_text().splitlines())
     with pytest.raises(RunFolderError, match=f"has no checkpoint.json but individuals.jsonl "
                                              f"holds {n} lines and generations.jsonl holds 3 "
-                                             "lines: the run cannot resume"):
+                                             "lines, more than a run's first round: the run "
+                                             "cannot resume"):
         Evolution.resume(run)
     res = CliRunner().invoke(app, ["evolve", "--resume", str(run), "--no-progress"])
     assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
@@ -223,3 +224,150 @@ def test_the_lock_is_never_taken_through_a_link_or_a_fifo(tmp_path):
         with pytest.raises(RunFolderError, match=words):
             RunLock(d)
     assert v.read_text() == VICTIM
+
+
+# A run's process, stopped by a signal it sends itself at one exact point: when the
+# writer is about to rename a fsync'ed temporary file over the given name (the logs of
+# the round are written; the checkpoint is not yet).
+AT_RENAME = """\
+import os, signal, sys
+from zmpgait.io import safefs
+real, name, left, sig = safefs.replace, sys.argv[1], int(sys.argv[2]), sys.argv[3]
+def replace(tmp, path):
+    global left
+    if os.path.basename(str(path)) == name:
+        left -= 1
+        if left == 0:
+            os.kill(os.getpid(), getattr(signal, sig))
+    return real(tmp, path)
+safefs.replace = replace
+from zmpgait.cli import main
+sys.argv = ["zmpgait", *sys.argv[4:]]
+sys.exit(main())
+"""
+
+
+def _stopped_at(name: str, nth: int, sig: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", AT_RENAME, name, str(nth), sig, *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+def _results(run: Path) -> tuple[str, str, float]:
+    return ((run / "individuals.jsonl").read_text(), (run / "best_gait.toml").read_text(),
+            json.loads((run / "summary.json").read_text())["best_fitness"])
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("nth", [1, 2], ids=["before-the-first-checkpoint", "before-the-second"])
+def test_a_run_killed_before_a_checkpoint_rename_resumes_to_the_same_end(tmp_path, tiny, nth):
+    """kill -9 once a round's logs are written and its checkpoint is a temporary file
+    not yet renamed: the first round (no checkpoint at all: the run starts again from
+    its beginning, the logs cut to nothing, the temporary file removed) and a later one."""
+    src, _ = tiny
+    (tmp_path / "tiny.toml").write_text(TINY)
+    run = tmp_path / "run"
+    res = _stopped_at("checkpoint.json", nth, "SIGKILL", "evolve", "--config",
+                      str(tmp_path / "tiny.toml"), "--out", str(run), "--no-progress")
+    assert res.returncode == -signal.SIGKILL, res.stderr
+    assert [p.name for p in run.glob(".checkpoint.json.*.tmp")], sorted(os.listdir(run))
+    assert (run / "checkpoint.json").exists() == (nth > 1)
+    assert (run / "individuals.jsonl").stat().st_size > 0
+    res = subprocess.run([*CLI, "evolve", "--resume", str(run), "--no-progress"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert not list(run.glob(".*.tmp"))
+    assert _results(run) == _results(src)
+
+
+@pytest.mark.e2e
+def test_a_stop_before_the_first_checkpoint_says_what_is_left(tmp_path, tiny):
+    """SIGTERM before the first checkpoint: a new run is undone (its folder removed), and
+    the message says so; a run resumed from its start keeps its folder and says resume."""
+    (tmp_path / "tiny.toml").write_text(TINY)
+    run = tmp_path / "run"
+    args = ["evolve", "--config", str(tmp_path / "tiny.toml"), "--out", str(run),
+            "--no-progress"]
+    res = _stopped_at("checkpoint.json", 1, "SIGTERM", *args)
+    assert res.returncode == 128 + signal.SIGTERM, res.stderr
+    assert not run.exists()
+    assert res.stderr.strip() == (f"stopped by SIGTERM before the run's first checkpoint: "
+                                  f"nothing of it is kept ({run} is as it was before the "
+                                  "command); run the same command again to start it")
+    _stopped_at("checkpoint.json", 1, "SIGKILL", *args)  # the folder, no checkpoint
+    res = _stopped_at("checkpoint.json", 1, "SIGTERM", "evolve", "--resume", str(run),
+                      "--no-progress")
+    assert res.returncode == 128 + signal.SIGTERM, res.stderr
+    assert res.stderr.strip().endswith(f"{run} keeps its config and no generation; start it "
+                                       f"from the beginning with: zmpgait evolve --resume "
+                                       f"{run}")
+    assert (run / "config.toml").exists()
+
+
+@pytest.mark.slow
+def test_twenty_runs_killed_at_random_moments_all_resume_to_the_same_end(tmp_path, tiny):
+    """kill -9 at a moment drawn uniformly over an uninterrupted run's time (the
+    command's start to its end), 20 times: each resumes with --resume and ends with the
+    uninterrupted run's log, best gait and fitness."""
+    import random
+
+    src, _ = tiny
+    (tmp_path / "tiny.toml").write_text(TINY)
+    args = ["evolve", "--config", str(tmp_path / "tiny.toml"), "--no-progress"]
+    t0 = time.perf_counter()
+    subprocess.run([*CLI, *args, "--out", str(tmp_path / "timed")], check=True,
+                   capture_output=True, timeout=300)
+    span = time.perf_counter() - t0
+    rng, outcomes = random.Random(33), []
+    for k in range(20):
+        run = tmp_path / f"run{k}"
+        proc = subprocess.Popen([*CLI, *args, "--out", str(run)], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        try:
+            proc.wait(timeout=rng.uniform(0.0, span))
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        if not run.exists():  # killed before the command made its folder: a plain rerun
+            subprocess.run([*CLI, *args, "--out", str(run)], check=True,
+                           capture_output=True, timeout=300)
+            outcomes.append("before the folder")
+        else:
+            if (run / "summary.json").exists() and proc.returncode == 0:
+                outcomes.append("finished")
+            else:
+                outcomes.append("killed")
+            res = subprocess.run([*CLI, "evolve", "--resume", str(run), "--no-progress"],
+                                 capture_output=True, text=True, timeout=300)
+            assert res.returncode == 0, (k, res.stderr)
+        assert _results(run) == _results(src), k
+    assert outcomes.count("killed") >= 10, outcomes  # the draws hit the run, not its edges
+
+
+@pytest.mark.e2e
+def test_force_replaces_only_a_run_folder_zmpgait_made(tmp_path, tiny):
+    """--force takes a folder by its .zmpgait-run marker, or (an older zmpgait's run,
+    made before the marker) by a checkpoint whose digests match its logs; never a folder
+    that merely holds a run's file names."""
+    src, cfg = tiny
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    for name in ("config.toml", "individuals.jsonl", "generations.jsonl", "summary.json",
+                 "learning_curve.png"):
+        (mine / name).write_text(VICTIM)
+    forged = tmp_path / "forged"  # a run's files, the logs not those its checkpoint saw
+    shutil.copytree(src, forged)
+    (forged / ".zmpgait-run").unlink()
+    with (forged / "individuals.jsonl").open("r+") as f:
+        f.write("X")
+    for folder in (mine, forged):
+        before = _bytes(folder)
+        with pytest.raises(RunFolderError, match="is not a zmpgait run folder"):
+            Evolution(cfg, folder, force=True)
+        assert _bytes(folder) == before
+    assert not (mine / ".lock").exists()
+    older = tmp_path / "older"
+    shutil.copytree(src, older)
+    (older / ".zmpgait-run").unlink()
+    Evolution(cfg, older, force=True).run()
+    assert (older / ".zmpgait-run").is_file()
+    assert (older / "individuals.jsonl").read_text() == (src / "individuals.jsonl").read_text()

@@ -292,3 +292,25 @@ def test_runs_walks_a_tree_2000_folders_deep(tmp_path):
     assert res.exit_code == 0, res.output
     names = [line.split()[0] for line in res.output.splitlines()[1:]]
     assert names == ["run"], res.output  # the run, once: not again through the link
+
+
+def test_report_out_is_a_new_empty_or_report_folder(tmp_path):
+    """A report.html not one of report's own is never replaced; the report's own folder
+    (its marker) is written again; an older zmpgait's report folder with --force."""
+    run = _walk(tmp_path / "walk")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "report.html").write_text("my page")
+    code, output = _report(str(run), "--out", str(mine))
+    assert code == 2 and "holds files that are not a zmpgait report's" in output, output
+    assert "--force replaces them" in output  # it holds a report's names only
+    (mine / "notes.txt").write_text("mine")
+    code, output = _report(str(run), "--out", str(mine), "--force")
+    assert code == 2 and "notes.txt" in output, output
+    assert (mine / "report.html").read_text() == "my page"
+    (mine / "notes.txt").unlink()
+    assert _report(str(run), "--out", str(mine), "--force")[0] == 0
+    assert (mine / ".zmpgait-report").is_file()
+    for _ in range(2):  # the default, inside the walk folder: made, then its own
+        assert _report(str(run))[0] == 0
+    assert (run / "report" / ".zmpgait-report").is_file()

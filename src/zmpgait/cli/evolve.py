@@ -112,9 +112,7 @@ def evolve(
             for job, _ in jobs:  # a video of the best gait stops with the run
                 job.cancel()
             bar.close()
-            signals.announce(f"\n{signals.stopped_words(exc)} after generation "
-                             f"{evo.ga.generation}: {evo.out} keeps every completed "
-                             f"generation; continue with: zmpgait evolve --resume {evo.out}")
+            signals.announce(f"\n{signals.stopped_words(exc)} {_what_is_kept(evo)}")
             raise typer.Exit(signals.exit_status(exc)) from None
         bar.close()
         for job, started_s in jobs:  # the video's time: its trial, then what is left to wait
@@ -130,6 +128,25 @@ def evolve(
         typer.echo(strict_json(s))
         return
     typer.echo(format_summary(summary, evo.out, video))
+
+
+def _what_is_kept(evo) -> str:
+    """What a stopped run leaves, as it is: its checkpointed generations (resume),
+    a folder with no generation yet (resume starts it from the beginning), or
+    nothing (a new run stopped before its first checkpoint is undone)."""
+    import os
+
+    from zmpgait.evolution.runfolder import is_run_folder
+
+    if os.path.lexists(evo.checkpoint):
+        return (f"after generation {evo.ga.generation}: {evo.out} keeps every completed "
+                f"generation; continue with: zmpgait evolve --resume {evo.out}")
+    if is_run_folder(evo.out):
+        return (f"before the run's first checkpoint: {evo.out} keeps its config and no "
+                f"generation; start it from the beginning with: zmpgait evolve --resume "
+                f"{evo.out}")
+    return (f"before the run's first checkpoint: nothing of it is kept ({evo.out} is as it "
+            "was before the command); run the same command again to start it")
 
 
 class _ProgressBar:

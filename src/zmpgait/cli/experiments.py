@@ -463,10 +463,14 @@ def report(
     out: Annotated[Path | None, typer.Option(
         help="report folder (default: RUN/report for one folder, else runs/report)")] = None,
     videos: Annotated[bool, typer.Option(help="render the best gaits' videos")] = True,
+    force: Annotated[bool, typer.Option(
+        help="replace the files of a report folder an older zmpgait wrote (no "
+             ".zmpgait-report marker)")] = False,
 ) -> None:
-    """One self-contained HTML page (and Markdown) of a run or of experiments."""
+    """One self-contained HTML page (and Markdown) of a run or of experiments, into a
+    new or empty folder or one report wrote before."""
     from zmpgait.outputs.report import build_report
 
     with user_errors():
-        md, page = build_report(run_dirs, out, videos=videos, log=typer.echo)
+        md, page = build_report(run_dirs, out, videos=videos, log=typer.echo, force=force)
     typer.echo(f"wrote {md} and {page}")

@@ -41,7 +41,11 @@ def walk(
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     video: Annotated[Path | None, typer.Option(help="render the trial to FILE.mp4")] = None,
     out: Annotated[Path | None, typer.Option(
-        help="write metrics.json, gait.toml, trace.npz, walk.png here")] = None,
+        help="write metrics.json, gait.toml, trace.npz, walk.png here: a new or empty "
+             "folder, or one walk --out wrote")] = None,
+    force: Annotated[bool, typer.Option(
+        help="with --out: replace the files of a walk folder an older zmpgait wrote "
+             "(no .zmpgait-walk marker)")] = False,
     list_presets: Annotated[bool, typer.Option(
         "--list-presets", help="print the preset names, one a line, and exit")] = False,
     beacon: Annotated[float | None, typer.Option(parser=FLOAT,
@@ -64,6 +68,11 @@ def walk(
         typer.echo("\n".join(preset_names()))
         return
     with user_errors():
+        if out is not None:  # before the work: a folder that is not the walk's is refused
+            from zmpgait.experiments.walk import WALK_FOLDER
+            from zmpgait.io.safefs import check_folder
+
+            check_folder(out, **WALK_FOLDER, force=force)
         if video is not None:  # before the work: a bad path is said at once
             from zmpgait.outputs.render.video import check_video_path
 
@@ -84,7 +93,7 @@ def walk(
             result = run_walk(g, planner, TrialConfig(duration=duration, seed=seed),
                               beacon=steer)
         if out is not None:
-            write_walk(result, out)
+            write_walk(result, out, force=force)
         if video is not None:
             write_walk_video(result, video, progress=True)
     summary = result.summary()

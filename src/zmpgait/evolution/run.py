@@ -53,6 +53,7 @@ from zmpgait.evolution.randomized import RandomizedEvaluator
 from zmpgait.evolution.runfolder import (
     OUTPUTS,
     RUN_FILES,
+    RUN_KIND,
     RunFolder,
     RunFolderError,
     RunLock,
@@ -68,7 +69,9 @@ from zmpgait.evolution.runfolder import (
 from zmpgait.gait.io import dump_gait, load_gait
 from zmpgait.gait.params import GaitParams
 from zmpgait.gait.presets import DEFAULT_PRESET, preset
+from zmpgait.io import safefs
 from zmpgait.io.jsonio import atomic_write, write_json
+from zmpgait.io.readers import is_own_file
 from zmpgait.io.tomlio import read_toml
 from zmpgait.robot.ers7 import ers7
 
@@ -148,6 +151,8 @@ class Evolution(RunFolder):
         self._fresh = not _resume  # a new run without its first checkpoint yet
         self._created = False  # _create has written the new run's files
         self._resumed_done = False  # resumed when already finished (_load_checkpoint)
+        self._from_start = False  # resumed with no checkpoint: from the start (_load_checkpoint)
+        self._marker_written = False  # _create wrote the folder's marker
         for name in (*RUN_FILES, *OUTPUTS):  # what the run will write: a file or nothing
             p = self.out / name
             if p.is_symlink():
@@ -219,6 +224,11 @@ class Evolution(RunFolder):
         a Ray cluster), and ``config.toml`` then records them."""
         out = Path(out)
         cfg_path = out / "config.toml"
+        if (not is_run_folder(out) and safefs.has_marker(out, RUN_KIND)
+                and is_own_file(cfg_path) and not os.path.lexists(out / "checkpoint.json")):
+            for n in RUN_FILES[1:]:  # killed between its config and its (empty) logs
+                if not os.path.lexists(out / n):
+                    safefs.write_text(out / n, "")
         if not is_run_folder(out):
             for n in RUN_FILES:
                 if (out / n).is_symlink():
@@ -288,8 +298,9 @@ class Evolution(RunFolder):
                     if self.ga.phase != "init" and self._last_logged != self.ga.generation:
                         gen_bytes = self._log_generation()
                     self._save_checkpoint(ind_bytes, gen_bytes)
-                    if self._fresh:
+                    if self._fresh or self._from_start:
                         self._committed()
+                        self._from_start = False
                     self.phase_s["ga_and_logs"] += time.perf_counter() - t0
                     if progress is not None and self.ga.phase != "init":
                         progress(self._progress())

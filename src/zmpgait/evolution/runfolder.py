@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
-import importlib
 import json
 import math
 import os
+import re
 import stat
-import threading
 import tomllib
 from dataclasses import asdict
 from pathlib import Path
@@ -25,16 +23,23 @@ from typing import Any
 from zmpgait.errors import ParameterError, ZmpgaitError
 from zmpgait.evolution.config import config_from_dict, flatten
 from zmpgait.evolution.optimizers import OptimizerConfig
+from zmpgait.evolution.runlogs import (
+    FIGURE_SUFFIXES,
+    RunFolderError,
+    _append,
+    _count_invalid,
+    _lines,
+    _prefix_sha256,
+    plot_run,
+    preload,
+    read_generations,
+)
 from zmpgait.io import safefs
 from zmpgait.io.jsonio import atomic_write
-from zmpgait.io.readers import iter_jsonl, read_json
+from zmpgait.io.readers import is_own_file, iter_jsonl, read_json
 
 CHECKPOINT_VERSION = 2
 LOCK_NAME = ".lock"
-
-
-class RunFolderError(ZmpgaitError, ValueError):
-    """A run folder that cannot be used as asked (exists, differs, missing)."""
 
 
 class SeedCannotWalk(ZmpgaitError, ValueError):
@@ -51,35 +56,53 @@ MAX_CHECKPOINT_BYTES = 256 << 20
 """Largest checkpoint read [bytes] (a population of 10 000 is a few MB)."""
 
 
+RUN_KIND = "run"
+"""The kind of a run folder's marker (``.zmpgait-run``, :func:`~zmpgait.io.safefs.write_marker`)."""
+TEMP_NAME = re.compile(r"\.(checkpoint\.json|summary\.json|best_gait\.toml|config\.toml|"
+                       r"learning_curve\.png)\.[0-9a-f]{12}\.tmp")
+"""A temporary file a run's writer leaves when it is killed before its rename."""
+
+
 def is_run_folder(folder: Path) -> bool:
-    """Whether ``folder`` holds a zmpgait run (:data:`RUN_FILES`, regular files)."""
+    """Whether ``folder`` holds a zmpgait run (:data:`RUN_FILES`, regular files): what
+    ``runs`` lists and ``--resume`` reads; what ``--force`` replaces is
+    :func:`is_own_run`."""
     return all((folder / name).is_file() and not (folder / name).is_symlink()
                for name in RUN_FILES)
 
 
-def _append(path: Path, lines: list[str]) -> int:
-    """Append ``lines`` to a log (a regular file, never through a link); its new size."""
-    return safefs.append(path, "".join(line + "\n" for line in lines).encode())
+def vouched_run(folder: Path) -> bool:
+    """Whether ``folder`` is a run folder an older zmpgait wrote (before the marker):
+    its ``checkpoint.json`` is a version-2 checkpoint whose SHA-256 digests of the
+    logs' first bytes are those of its logs (no folder merely holding those names
+    passes)."""
+    ck = folder / "checkpoint.json"
+    if not is_own_file(ck):
+        return False
+    try:
+        state = read_json(ck, "checkpoint", limit=MAX_CHECKPOINT_BYTES, follow=False,
+                          error=RunFolderError)
+    except RunFolderError:
+        return False
+    for log, size_key, digest_key in (
+            ("individuals.jsonl", "individuals_bytes", "individuals_sha256"),
+            ("generations.jsonl", "generations_bytes", "generations_sha256")):
+        size, digest = state.get(size_key), state.get(digest_key)
+        path = folder / log
+        if not (isinstance(size, int) and not isinstance(size, bool) and size >= 0
+                and isinstance(digest, str) and is_own_file(path)):
+            return False
+        if path.stat().st_size < size or _prefix_sha256(path, size) != digest:
+            return False
+    return True
 
 
-def _lines(path: Path) -> int:
-    """Number of lines (newlines) in the log ``path``."""
-    with open(path, "rb") as f:
-        return sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b""))
-
-
-def _prefix_sha256(path: Path, size: int) -> str:
-    """SHA-256 of the first ``size`` bytes of ``path``."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        left = size
-        while left > 0:
-            chunk = f.read(min(left, 1 << 20))
-            if not chunk:
-                break
-            h.update(chunk)
-            left -= len(chunk)
-    return h.hexdigest()
+def is_own_run(folder: Path) -> bool:
+    """Whether ``folder`` is a run folder zmpgait made: its ``.zmpgait-run`` marker,
+    or (an older zmpgait's) a checkpoint that vouches for its logs
+    (:func:`vouched_run`). Only such a folder is replaced by ``--force``, resumed
+    from its start when it has no checkpoint, or has stray temporary files removed."""
+    return safefs.has_marker(folder, RUN_KIND) or vouched_run(folder)
 
 
 class RunLock:
@@ -175,18 +198,22 @@ class RunFolder:
         return self.out / "checkpoint.json"
 
     def _check_is_run_folder(self) -> None:
-        """Refuse a non-empty folder that is not a run folder, before touching it."""
+        """Refuse a non-empty folder that is not a run folder zmpgait made
+        (:func:`is_own_run`), ``/`` and the home folder, before touching it."""
+        safefs.refuse_root_or_home(self.out, "--out", RUN_KIND)
         if self.out.exists() and not self.out.is_dir():
             raise RunFolderError(f"--out {self.out} is a file; a run folder is expected")
-        if not self.out.is_dir() or is_run_folder(self.out):
+        if not self.out.is_dir() or is_own_run(self.out):
             return
         others = sorted(p.name for p in self.out.iterdir() if p.name != LOCK_NAME)
         if others:
+            looks = ("; it has a run's file names but neither the marker nor a checkpoint "
+                     "that matches its logs" if is_run_folder(self.out) else "")
             raise RunFolderError(
-                f"{self.out} is not a zmpgait run folder (no {', '.join(RUN_FILES)}) and is "
-                f"not empty (it holds {', '.join(others[:3])}"
+                f"{self.out} is not a zmpgait run folder (no {safefs.MARKER_PREFIX}{RUN_KIND} "
+                f"marker{looks}) and is not empty (it holds {', '.join(others[:3])}"
                 f"{' ...' if len(others) > 3 else ''}); choose a new or empty folder "
-                "(--force only replaces a run folder)")
+                "(--force only replaces a run folder zmpgait made)")
 
     def _create(self, force: bool) -> None:
         cfg_path = self.out / "config.toml"
@@ -206,6 +233,9 @@ class RunFolder:
             self._set_aside = safefs.set_aside_folder(self.out)
             for p in old:
                 os.replace(p, self._set_aside / p.name)
+        if not safefs.has_marker(self.out, RUN_KIND):  # first: the folder is the run's own
+            safefs.write_marker(self.out, RUN_KIND)
+            self._marker_written = True
         self._created = True
         atomic_write(cfg_path, self.cfg.to_toml())
         safefs.write_text(self.individuals, "")
@@ -230,6 +260,8 @@ class RunFolder:
             for p in (self.out / "config.toml", self.individuals, self.generations_log,
                       self.checkpoint):
                 p.unlink(missing_ok=True)
+        if getattr(self, "_marker_written", False):
+            safefs.marker_path(self.out, RUN_KIND).unlink(missing_ok=True)
         if self._set_aside is not None:
             for p in self._set_aside.iterdir():
                 if p.name in SET_ASIDE_NAMES:
@@ -296,22 +328,56 @@ class RunFolder:
             raise bad("best_record", "null or an individual's record (genes, terms, metrics)")
         return state
 
+    def _remove_temporaries(self) -> None:
+        """Remove what a writer killed before its rename left: the run's own temporary
+        files (:data:`TEMP_NAME`, regular files, never through a link)."""
+        for p in self.out.iterdir():
+            if TEMP_NAME.fullmatch(p.name) and is_own_file(p):
+                with contextlib.suppress(OSError):
+                    p.unlink()
+
+    def _first_round_only(self) -> bool:
+        """Whether the logs hold no more than a run's first round (generation 0, at
+        most one generation line, no summary): what a run killed before its first
+        checkpoint leaves. More means a checkpoint was written and is gone."""
+        if any(os.path.lexists(self.out / n) for n in ("summary.json", "best_gait.toml")):
+            return False
+        try:
+            gens = [r for _, r in iter_jsonl(self.generations_log, "generation log",
+                                             error=RunFolderError, follow=False)]
+            if len(gens) > 1 or any(r.get("generation") != 0 for r in gens):
+                return False
+            return all(r.get("generation") == 0 for _, r in iter_jsonl(
+                self.individuals, "individual log", error=RunFolderError, follow=False))
+        except RunFolderError:
+            return False
+
     def _load_checkpoint(self) -> None:
         if not os.path.lexists(self.checkpoint):
-            # killed before the first checkpoint, before any trial was logged: nothing
-            # to continue, nothing to lose; logs without a checkpoint are kept as they are
+            # killed before the first checkpoint: a run zmpgait made starts again from
+            # its beginning (its logs cut to what is checkpointed: nothing; what a
+            # writer left removed) and ends as an uninterrupted run does
             held = [(path, _lines(path)) for path in (self.individuals, self.generations_log)
                     if path.stat().st_size]
-            if held:
-                what = " and ".join(f"{path.name} holds {n} line{'s' * (n != 1)}"
-                                    for path, n in held)
-                raise RunFolderError(
-                    f"{self.out} has no checkpoint.json but {what}: the run cannot resume "
-                    "without its checkpoint and its logs are left as they are; restore "
-                    "checkpoint.json, or start the run over with --force (which replaces "
-                    "them)")
-            return
+            own = is_own_run(self.out)
+            if not held or (own and self._first_round_only()):
+                for path, _ in held:
+                    safefs.truncate(path, 0)
+                if own:
+                    self._remove_temporaries()
+                self._from_start = True
+                return
+            what = " and ".join(f"{path.name} holds {n} line{'s' * (n != 1)}"
+                                for path, n in held)
+            fix = ("start the run over with --force (which replaces them)" if own else
+                   f"move the folder away and start the run again (it has no "
+                   f"{safefs.MARKER_PREFIX}{RUN_KIND} marker: --force does not replace it)")
+            raise RunFolderError(
+                f"{self.out} has no checkpoint.json but {what}, more than a run's first "
+                "round: the run cannot resume without its checkpoint and its logs are left "
+                f"as they are; restore checkpoint.json, or {fix}")
         state = self._checked_state()
+        self._remove_temporaries()  # the checkpoint vouches for the folder
         stored = state.get("config_toml")
         if stored is not None:
             try:
@@ -361,6 +427,8 @@ class RunFolder:
                            (self.generations_log, state["generations_bytes"])):
             if path.stat().st_size != size:  # lines written after the checkpoint
                 safefs.truncate(path, size)
+        if not safefs.has_marker(self.out, RUN_KIND):  # an older zmpgait's: marked now
+            safefs.write_marker(self.out, RUN_KIND)
         self._resumed_done = self.ga.done
 
     def _save_checkpoint(self, ind_bytes: int, gen_bytes: int) -> None:
@@ -374,78 +442,6 @@ class RunFolder:
         atomic_write(self.checkpoint, json.dumps(state))
 
 
-def _count_invalid(path: Path) -> dict[str, int]:
-    """Invalid individuals of a log by reason; a record whose ``valid`` is not
-    false is not counted, one whose ``reason`` is not a string counts as ``other``
-    (a version-1 checkpoint does not vouch for the log's lines)."""
-    counts: dict[str, int] = {}
-    for _, r in iter_jsonl(path, "individual log", error=RunFolderError):
-        if r.get("valid") is False:
-            reason = r.get("reason")
-            why = next((k for k in ("infeasible", "fell", "unstable", "too short",
-                                    "not straight")
-                        if isinstance(reason, str) and k in reason), "other")
-            counts[why] = counts.get(why, 0) + 1
-    return counts
-
-
-FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
-"""Formats of the learning-curve figure."""
-
-
-def preload(*modules: str) -> None:
-    """Import ``modules`` on a background thread: the end of a run needs them
-    (the learning curve's matplotlib takes 0.5-1 s to import) and the parent
-    mostly waits on its evaluator meanwhile. A module that fails to import is
-    left to the import that needs it, which says why."""
-    def load() -> None:
-        for name in modules:
-            with contextlib.suppress(Exception):
-                importlib.import_module(name)
-
-    threading.Thread(target=load, name="preload", daemon=True).start()
-
-
-def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
-    """(Re)draw a run folder's learning curve from its files.
-
-    Raises:
-        RunFolderError: not a run folder, or its logs or summary are damaged (named).
-        ParameterError: ``path`` is not a .png, .pdf or .svg file.
-    """
-    from zmpgait.evolution.figure import plot_learning_curve
-
-    run_dir = Path(run_dir)
-    target = Path(path) if path is not None else run_dir / "learning_curve.png"
-    if target.suffix.lower() not in FIGURE_SUFFIXES:
-        raise ParameterError(f"--out {target}: the figure must be one of "
-                             f"{', '.join(FIGURE_SUFFIXES)}")
-    rows = read_generations(run_dir)
-    summary_path = run_dir / "summary.json"
-    summary: Any = {}
-    if os.path.lexists(summary_path):
-        summary = read_json(summary_path, "run summary", expected="the run's summary object",
-                            error=RunFolderError, follow=False)
-    return plot_learning_curve(rows, summary, target)
-
-
-def read_generations(run_dir: str | Path) -> list[dict[str, Any]]:
-    """The per-generation log of a run folder, each line checked.
-
-    Raises:
-        RunFolderError: no log, or a line that is not a generation record (named).
-    """
-    path = Path(run_dir) / "generations.jsonl"
-    if not os.path.lexists(path):
-        raise RunFolderError(f"{run_dir} is not a run folder (no generations.jsonl)")
-    out = []
-    need = ("generation", "best", "median", "mean", "trials")
-    # the hardened reader: a last line cut by a kill ends the log; others must be objects
-    for k, row in iter_jsonl(path, "generation log", error=RunFolderError, follow=False):
-        if not all(
-                isinstance(row.get(key), int | float) and not isinstance(row.get(key), bool)
-                for key in need):
-            raise RunFolderError(f"{path} line {k} is not a generation record (numbers "
-                                 f"{', '.join(need)} expected)")
-        out.append(row)
-    return out
+__all__ = ["FIGURE_SUFFIXES", "LOCK_NAME", "RUN_FILES", "RUN_KIND", "RunFolder", "RunFolderError",
+           "RunLock", "SeedCannotWalk", "_append", "_count_invalid", "is_own_run", "is_run_folder",
+           "plot_run", "preload", "read_generations", "vouched_run"]

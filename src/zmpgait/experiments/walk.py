@@ -21,7 +21,7 @@ from zmpgait.gait.presets import DEFAULT_PRESET, preset
 from zmpgait.gait.steer import Beacon, steered_trial
 from zmpgait.gait.zmp import ZmpTrot
 from zmpgait.io.jsonio import write_json
-from zmpgait.io.safefs import atomic_file, check_targets, make_folder, write_text
+from zmpgait.io.safefs import atomic_file, check_folder, check_targets, claim_folder, write_text
 from zmpgait.measure.metrics import Metrics, MetricsConfig, measure
 from zmpgait.robot.ers7 import RobotDescription
 from zmpgait.sim.trace import Trace
@@ -162,15 +162,27 @@ def run_motion(motion: Motion, gait: GaitParams, duration: float | None = None,
 
 WALK_FILES = ("metrics.json", "gait.toml", "trace.npz", "walk.png")
 """What :func:`write_walk` writes (``zmpgait walk --out``)."""
+WALK_FOLDER = {"kind": "walk", "names": (*WALK_FILES, "*.mp4"),
+               "required": ("metrics.json", "gait.toml", "trace.npz")}
+"""A walk folder, for :func:`~zmpgait.io.safefs.claim_folder`: its marker's kind and
+the names an older zmpgait's walk folder holds (its video, if asked for, beside)."""
 
 
-def write_walk(result: WalkResult, out_dir: str | Path) -> list[Path]:
-    """Write metrics.json, gait.toml, trace.npz and walk.png into ``out_dir``
-    (each a new file; an entry that is a link is refused before anything is written)."""
+def write_walk(result: WalkResult, out_dir: str | Path, force: bool = False) -> list[Path]:
+    """Write metrics.json, gait.toml, trace.npz and walk.png into ``out_dir``: a new
+    or empty folder, or one a walk wrote (its ``.zmpgait-walk`` marker; ``force``:
+    also one an older zmpgait's walk left, holding only those files). Each is a new
+    file; an entry that is a link is refused before anything is written.
+
+    Raises:
+        UnsafeWrite: ``out_dir`` holds files that are not a walk's (named), or is
+            ``/`` or the home folder; nothing is written.
+    """
     from zmpgait.experiments.figures import plot_walk
 
-    out = make_folder(out_dir)
-    check_targets(out, WALK_FILES)
+    check_folder(out_dir, **WALK_FOLDER, force=force)
+    check_targets(out_dir, WALK_FILES)
+    out = claim_folder(out_dir, **WALK_FOLDER, force=force)
     files = []
     files.append(write_json(out / "metrics.json", result.summary(), indent=2))
     p = out / "gait.toml"

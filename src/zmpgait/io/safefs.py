@@ -10,6 +10,13 @@ write through links"), so neither the file a link points to nor the user's
 link is touched. Appends (:func:`append`) and truncations (:func:`truncate`)
 open the file with ``O_NOFOLLOW`` and work on regular files only.
 
+An output folder is the command's own: :func:`claim_folder` lets a command
+write into a folder only if it is absent, empty, or holds the marker file
+that command wrote there (``.zmpgait-<kind>``: ``.zmpgait-walk``,
+``.zmpgait-report``, ``.zmpgait-run`` ...); a folder holding anything else
+is refused with the fix, and neither ``/`` nor the home folder itself is ever
+an output folder.
+
 What the project sets aside to put back later (the run that ``evolve
 --force`` replaces) goes into a folder it makes (:func:`set_aside_folder`)
 with a marker file in it; :func:`remove_set_aside` deletes such a folder only
@@ -21,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fnmatch
 import os
 import secrets
 import stat
@@ -257,6 +265,111 @@ def truncate(path: str | Path, size: int) -> None:
         os.close(fd)
 
 
+MARKER_PREFIX = ".zmpgait-"
+"""Name prefix of the marker files (``.zmpgait-walk``) that make a folder a command's own."""
+
+
+def marker_path(folder: str | Path, kind: str) -> Path:
+    """The marker file of a ``kind`` folder (``folder/.zmpgait-<kind>``)."""
+    return Path(folder) / f"{MARKER_PREFIX}{kind}"
+
+
+def _marker_head(kind: str) -> bytes:
+    return f"zmpgait {kind} folder:".encode()
+
+
+def has_marker(folder: str | Path, kind: str) -> bool:
+    """Whether ``folder`` holds the marker of a ``kind`` folder (a regular file, not a
+    link, whose first line :func:`write_marker` wrote)."""
+    path = marker_path(folder, kind)
+    try:
+        if not stat.S_ISREG(os.lstat(path).st_mode):
+            return False
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+        try:
+            head = os.read(fd, _MARKER_MAX_BYTES)
+        finally:
+            os.close(fd)
+    except OSError:
+        return False
+    return head.startswith(_marker_head(kind))
+
+
+def write_marker(folder: str | Path, kind: str) -> Path:
+    """Write the marker that makes ``folder`` a ``kind`` folder of zmpgait's."""
+    from zmpgait import __version__
+
+    return write_text(marker_path(folder, kind),
+                      f"zmpgait {kind} folder: its files are outputs of zmpgait "
+                      f"(written by zmpgait {__version__}); zmpgait writes into it again, "
+                      "and into no other folder that holds files\n")
+
+
+def refuse_root_or_home(folder: Path, what: str, kind: str) -> None:
+    """Refuse ``/`` and the home folder itself as an output folder."""
+    try:
+        here = folder.resolve()
+        special = {Path("/").resolve(): "the root folder /",
+                   Path.home().resolve(): "the home folder"}
+    except (OSError, RuntimeError):
+        return
+    if here in special:
+        raise UnsafeWrite(f"{what} {folder} is {special[here]}; zmpgait writes its outputs "
+                          f"into a folder of their own: give one, e.g. {what} "
+                          f"{folder / ('zmpgait-' + kind)}")
+
+
+def check_folder(folder: str | Path, kind: str, *, names: Iterable[str] = (),
+                 required: Iterable[str] = (), force: bool = False, what: str = "--out",
+                 fix: str = "") -> Path:
+    """Whether a command may write its ``kind`` outputs into ``folder``; nothing is
+    written (:func:`claim_folder` checks with it, then makes the folder its own).
+
+    It may if ``folder`` is absent or empty, or holds the ``kind`` marker
+    (:func:`has_marker`: the command wrote there before). With ``force`` it also
+    may where every entry matches one of ``names`` (glob patterns) and the
+    ``required`` ones are all there: what an older zmpgait, which wrote no marker,
+    left there. Anything else is refused.
+
+    Raises:
+        UnsafeWrite: ``/`` or the home folder; a folder holding other files (they
+            are named, with the fix: ``fix`` or ``--force`` where only the command's
+            own names are there); ``folder`` is a file.
+    """
+    folder = Path(folder)
+    refuse_root_or_home(folder, what, kind)
+    if os.path.lexists(folder) and not folder.is_dir():
+        raise UnsafeWrite(f"{what} {folder} is a file; a folder is expected")
+    if folder.is_dir() and not has_marker(folder, kind):
+        held = sorted(p.name for p in folder.iterdir())
+        pats = tuple(names)
+        others = [n for n in held if not any(fnmatch.fnmatchcase(n, p) for p in pats)]
+        lacking = [n for n in required if n not in held]
+        if held and (others or lacking or not force):
+            listed = others or held
+            shown = ", ".join(listed[:3]) + (" ..." if len(listed) > 3 else "")
+            older = ("" if others or lacking else
+                     f"; if an older zmpgait wrote them, {fix or '--force'} replaces them")
+            raise UnsafeWrite(
+                f"{what} {folder} holds files that are not a zmpgait {kind}'s ({shown}; no "
+                f"{MARKER_PREFIX}{kind} marker){older}; give a new or empty folder "
+                "(nothing was written)")
+    return folder
+
+
+def claim_folder(folder: str | Path, kind: str, *, names: Iterable[str] = (),
+                 required: Iterable[str] = (), force: bool = False, what: str = "--out",
+                 fix: str = "") -> Path:
+    """Make ``folder`` a ``kind`` output folder of the command's own (made where
+    absent, its marker written) if :func:`check_folder` allows it; return it."""
+    folder = check_folder(folder, kind, names=names, required=required, force=force,
+                          what=what, fix=fix)
+    make_folder(folder)
+    if not has_marker(folder, kind):
+        write_marker(folder, kind)
+    return folder
+
+
 def set_aside_folder(folder: str | Path) -> Path:
     """A new folder in ``folder`` (``.zmpgait-set-aside-<random>``, mode 0700) with
     its marker file, to move files into until they go for good or come back."""
@@ -311,7 +424,9 @@ def remove_set_aside(d: str | Path, names: Iterable[str]) -> bool:
     return True
 
 
-__all__ = ["SET_ASIDE_MARKER", "SET_ASIDE_PREFIX", "UnsafeWrite", "append", "atomic_file",
-           "check_target", "check_targets", "copy_file", "is_set_aside", "link_refusal",
-           "make_folder", "remove_set_aside", "replace", "save_figure", "set_aside_folder",
-           "temp_beside", "truncate", "write_bytes", "write_text", "write_with"]
+__all__ = ["MARKER_PREFIX", "SET_ASIDE_MARKER", "SET_ASIDE_PREFIX", "UnsafeWrite", "append",
+           "atomic_file", "check_folder", "check_target", "check_targets", "claim_folder",
+           "copy_file", "has_marker", "is_set_aside", "link_refusal", "make_folder",
+           "marker_path", "refuse_root_or_home", "remove_set_aside", "replace", "save_figure",
+           "set_aside_folder", "temp_beside", "truncate", "write_bytes", "write_marker",
+           "write_text", "write_with"]

@@ -171,7 +171,8 @@ def run_paper(cfg: PaperConfig, out: str | Path,
             from zmpgait.outputs.report import build_report
 
             parts = [out / s for s in STEPS[:-1] if (out / s).exists()]
-            build_report(parts, folder, videos=cfg.videos, scale=cfg.scale)
+            # the paper folder's own report folder: an older zmpgait's is replaced
+            build_report(parts, folder, videos=cfg.videos, scale=cfg.scale, force=True)
         wall = time.perf_counter() - t0
         record["steps"][step] = {"wall_s": wall}
         log(f"[{step}] {wall:.0f} s")

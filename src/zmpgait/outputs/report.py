@@ -268,10 +268,21 @@ def _expand(folder: Path) -> list[Path]:
     return [folder]
 
 
+REPORT_NAMES = ("report.md", "report.html", "verdicts.json", "verdicts.md", "*.png", "*.mp4")
+"""What a report folder holds (an older zmpgait's, without its marker: ``--force``)."""
+REPORT_FOLDER = {"kind": "report", "names": REPORT_NAMES, "required": ("report.html",)}
+"""A report folder, for :func:`~zmpgait.io.safefs.claim_folder`."""
+
+
 def build_report(run_dirs: list[Path], out: Path | None = None, videos: bool = True,
                  scale: str | None = None,
-                 log: Callable[[str], None] = lambda s: None) -> tuple[Path, Path]:
+                 log: Callable[[str], None] = lambda s: None,
+                 force: bool = False) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` (self-contained) into ``out``; return them.
+
+    ``out`` is a new or empty folder or a report folder (its ``.zmpgait-report``
+    marker; ``force``: also one an older zmpgait's report left, holding only a
+    report's files).
 
     ``run_dirs`` are experiment folders (one report with the verdicts; a
     ``zmpgait paper`` folder stands for its experiments), or one evolution run
@@ -281,7 +292,10 @@ def build_report(run_dirs: list[Path], out: Path | None = None, videos: bool = T
     Raises:
         ParameterError: a folder is none of these, or evolve/walk folders are mixed
             with others.
+        UnsafeWrite: ``out`` holds files that are not a report's (named); nothing
+            is written.
     """
+    from zmpgait.io.safefs import check_folder, claim_folder
     from zmpgait.outputs.run_page import evolve_blocks, is_evolve_run, is_walk_folder, walk_blocks
 
     if not run_dirs:
@@ -295,7 +309,9 @@ def build_report(run_dirs: list[Path], out: Path | None = None, videos: bool = T
                              "(one page per evolve or walk run)")
     if out is None:
         out = run_dirs[0] / "report" if len(run_dirs) == 1 else Path("runs/report")
+    check_folder(out, **REPORT_FOLDER, force=force)
     if single:
+        claim_folder(out, **REPORT_FOLDER, force=force)
         d = single[0]
         if is_evolve_run(d):
             blocks, title = evolve_blocks(d, out, videos, log), f"zmpgait run {d.name}"
@@ -309,8 +325,9 @@ def build_report(run_dirs: list[Path], out: Path | None = None, videos: bool = T
                 f"{d} is not a run: no experiment data (one of {', '.join(KINDS)}), no "
                 "evolve run (config.toml and generations.jsonl), no walk (metrics.json, "
                 "gait.toml, trace.npz)")
+    claim_folder(out, **REPORT_FOLDER, force=force)
     return write_page(experiment_blocks(dirs, out, videos, scale), out, "report",
                       "zmpgait report")
 
 
-__all__ = ["SMOKE_BANNER", "build_report", "experiment_blocks", "paper_scale"]
+__all__ = ["REPORT_NAMES", "SMOKE_BANNER", "build_report", "experiment_blocks", "paper_scale"]
