@@ -457,3 +457,35 @@ def test_a_threshold_that_stops_before_the_first_generation_is_refused():
     assert config_from_dict({"ga": {"fitness_threshold": math.inf}}).ga.fitness_threshold == \
         math.inf
     assert config_from_dict({"objective": {"max_frame_loss": math.inf}}).objective.plain
+
+
+def test_every_out_folder_is_new_empty_or_the_commands_own(tmp_path):
+    """experiment, paper, model and calibrate --out: a folder holding someone's files
+    is refused before any work, the files unchanged; an input refused leaves no folder
+    and no marker behind; an older zmpgait's folder is known by its record."""
+    from typer.testing import CliRunner
+
+    from zmpgait.cli import app
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    for args in (["experiment", "learning"], ["paper", "--scale", "smoke"], ["model"],
+                 ["calibrate", "--quick"]):
+        res = CliRunner().invoke(app, [*args, "--out", str(mine)])
+        assert res.exit_code == 2, (args, res.output)
+        assert "holds files that are not a zmpgait" in res.output and "notes.txt" in res.output
+        assert len(res.output.strip().splitlines()) == 1, res.output
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+    new = tmp_path / "new"
+    res = CliRunner().invoke(app, ["experiment", "learning", "--out", str(new),
+                                   "--population", "1"])
+    assert res.exit_code == 2 and "population" in res.output, res.output
+    assert not new.exists()  # the refused input left nothing
+    older = tmp_path / "older"  # an older zmpgait's learning folder: its record, no marker
+    older.mkdir()
+    strict = '{"genomes": {}, "provenance": {"zmpgait_version": "0.9"}}'
+    (older / "learning.json").write_text(strict)
+    res = CliRunner().invoke(app, ["experiment", "learning", "--out", str(older),
+                                   "--population", "1"])
+    assert res.exit_code == 2 and "population" in res.output, res.output  # taken, then refused

@@ -99,7 +99,8 @@ def test_calibrate_command_reports_walks_constants_and_correlations(tmp_path):
     assert "fastest_stable_mm_s" in d and d["plausibility"]["skipped"]
     assert d["tolerance"] == TOLERANCE and d["loo_tolerance"] == LOO_TOLERANCE
     files = {p.name for p in (tmp_path / "cal").iterdir()}
-    assert files == {"calibration.json", "grid.csv", "calibration.png", "tables.png"}
+    assert files == {"calibration.json", "grid.csv", "calibration.png", "tables.png",
+                     ".zmpgait-calibration"}  # the folder is the command's own
     rows = (tmp_path / "cal" / "grid.csv").read_text().splitlines()
     assert len(rows) == 1 + 8 and rows[0].startswith("gain_scale,")
     written = json.loads((tmp_path / "cal" / "calibration.json").read_text())

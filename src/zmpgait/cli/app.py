@@ -95,6 +95,30 @@ def user_errors() -> Iterator[None]:
         raise typer.Exit(2) from None
 
 
+@contextlib.contextmanager
+def own_out(out: Path, kind: str, *records: str) -> Iterator[Path]:
+    """The command's own ``kind`` folder ``out`` while the block writes there
+    (:func:`~zmpgait.io.safefs.claim_folder`): new, empty, one it wrote (its
+    ``.zmpgait-<kind>`` marker), or an older zmpgait's, recognised by one of its
+    ``records`` (written with zmpgait's provenance) being there; else refused
+    before the block. A block that ends having written nothing (its input refused)
+    leaves the folder as it was: no marker, no folder it made."""
+    from zmpgait.io.provenance import made_by_zmpgait
+    from zmpgait.io.safefs import claim_folder, has_marker, marker_path
+
+    existed, marked = out.exists(), has_marker(out, kind)
+    claim_folder(out, kind, older=lambda d: any(made_by_zmpgait(d / r) for r in records))
+    try:
+        yield out
+    finally:
+        marker = marker_path(out, kind)
+        with contextlib.suppress(OSError):
+            if not marked and [p.name for p in out.iterdir()] == [marker.name]:
+                marker.unlink()
+                if not existed:
+                    out.rmdir()
+
+
 def _execution(evaluator: str | None, address: str | None, base: Any = None) -> Any:
     """``base`` (default: the built-in config) evaluated by ``--evaluator`` at
     ``--address``, each checked as a config file's would be."""

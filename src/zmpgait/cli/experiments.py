@@ -17,6 +17,7 @@ from zmpgait.cli.app import (
     _execution,
     _numbers,
     app,
+    own_out,
     user_errors,
 )
 from zmpgait.errors import ParameterError
@@ -51,10 +52,11 @@ def experiment_learning(
     from zmpgait.experiments.learning import LearningConfig, run_learning
 
     with user_errors():
-        d = run_learning(LearningConfig(seeds=tuple(range(seeds)), population=population,
-                                        generations=generations,
-                                        evolve=_execution(evaluator, address)), out,
-                         force=force)
+        with own_out(out, "learning", "learning.json"):
+            d = run_learning(LearningConfig(seeds=tuple(range(seeds)), population=population,
+                                            generations=generations,
+                                            evolve=_execution(evaluator, address)), out,
+                             force=force)
     if json_out:
         _echo_json_file(out / "learning.json")
         return
@@ -95,11 +97,12 @@ def experiment_optimizers(
         base = _execution(evaluator, address,
                           load_config(config) if config is not None else EvolveConfig())
         kinds = tuple(_csv([optimizers], "--optimizers")) if optimizers else OPTIMIZERS
-        run_optimizers(OptimizersConfig(budget=budget, seeds=tuple(range(seeds)),
-                                        population=population, optimizers=kinds,
-                                        evolve=base,
-                                        genomes=tuple(_csv([genomes], "--genomes"))
-                                        if genomes else ()), out, force=force)
+        with own_out(out, "optimizers", "optimizers.json"):
+            run_optimizers(OptimizersConfig(budget=budget, seeds=tuple(range(seeds)),
+                                            population=population, optimizers=kinds,
+                                            evolve=base,
+                                            genomes=tuple(_csv([genomes], "--genomes"))
+                                            if genomes else ()), out, force=force)
     if json_out:
         _echo_json_file(out / "optimizers.json")
         return
@@ -140,7 +143,8 @@ def experiment_weights(
         if learning is not None and not (learning / "learning.json").exists():
             raise ParameterError(f"--learning {learning}: no learning.json there; run "
                                  "zmpgait experiment learning --out it first")
-        d = run_weights(cfg, out, force=force, learning=learning)
+        with own_out(out, "weights", "weights.json"):
+            d = run_weights(cfg, out, force=force, learning=learning)
     if json_out:
         _echo_json_file(out / "weights.json")
         return
@@ -162,7 +166,8 @@ def experiment_start(
 
     with user_errors():
         gaits = _experiment_gaits(gaits_from)
-        run_start(gaits, StartConfig(trials=trials), out)
+        with own_out(out, "start", "start.json"):
+            run_start(gaits, StartConfig(trials=trials), out)
     if json_out:
         _echo_json_file(out / "start.json")
         return
@@ -193,7 +198,8 @@ def experiment_psd(
         cfg = PsdConfig(speed=speed, trials=trials, duration=duration,
                         periods=tuple(_numbers(periods, "--periods", "s")))
         gaits = _experiment_gaits(gaits_from)
-        r = run_psd(gaits, cfg, out)
+        with own_out(out, "psd", "psd.json"):
+            r = run_psd(gaits, cfg, out)
     if json_out:
         _echo_json_file(out / "psd.json")
         return
@@ -259,7 +265,8 @@ def experiment_terrain(
                             diameters=TerrainConfig().diameters if diameter_trials else (),
                             sticks=kinds, sweep_sticks=sweep_sticks,
                             matched_clearance=matched_clearance)
-        run_terrain(gaits, cfg, out)
+        with own_out(out, "terrain", "terrain.json"):
+            run_terrain(gaits, cfg, out)
     if json_out:
         _echo_json_file(out / "terrain.json")
         return
@@ -337,26 +344,27 @@ def experiment_topspeed(
     with user_errors():
         if band_only and presets_only:
             raise ParameterError("--band-only and --presets-only: choose one")
-        if band_only:
-            if not band:
-                raise ParameterError("--band-only and --no-band: nothing to do")
-            run_topspeed_band(out, TopSpeedConfig(band_limits=band_limits, criterion=criterion),
-                              calibration, progress=say)
-        elif presets_only:
-            gaits = _experiment_gaits(gaits_from)
-            run_topspeed_presets(out, TopSpeedConfig(check_trials=check_trials,
-                                                     criterion=criterion),
-                                 gaits["kinematic"], progress=say)
-        else:
-            gaits = _experiment_gaits(gaits_from)
-            run_topspeed(gaits["zmp"], gaits["kinematic"],
-                         TopSpeedConfig(population=population, generations=generations,
-                                        repeats=repeats, check_trials=check_trials,
-                                        criterion=criterion, presets=presets,
-                                        band=band, band_limits=band_limits,
-                                        evaluator=evaluator or "process",
-                                        address=address or ""), out,
-                         calibration, progress=say)
+        with own_out(out, "topspeed", "topspeed.json"):
+            if band_only:
+                if not band:
+                    raise ParameterError("--band-only and --no-band: nothing to do")
+                run_topspeed_band(out, TopSpeedConfig(band_limits=band_limits, criterion=criterion),
+                                  calibration, progress=say)
+            elif presets_only:
+                gaits = _experiment_gaits(gaits_from)
+                run_topspeed_presets(out, TopSpeedConfig(check_trials=check_trials,
+                                                         criterion=criterion),
+                                     gaits["kinematic"], progress=say)
+            else:
+                gaits = _experiment_gaits(gaits_from)
+                run_topspeed(gaits["zmp"], gaits["kinematic"],
+                             TopSpeedConfig(population=population, generations=generations,
+                                            repeats=repeats, check_trials=check_trials,
+                                            criterion=criterion, presets=presets,
+                                            band=band, band_limits=band_limits,
+                                            evaluator=evaluator or "process",
+                                            address=address or ""), out,
+                             calibration, progress=say)
     if json_out:
         _echo_json_file(out / "topspeed.json")
         return
@@ -404,26 +412,27 @@ def experiment_robust(
         typer.echo(line, err=True)
 
     with user_errors():
-        if smoke:
-            r = rb.robust_smoke(out)
-        else:
-            rand = RandomizationConfig(trials=trials, aggregate=aggregate, quantile=quantile)
-            cfg = rb.RobustConfig(genome=genome, budget=budget, population=population,
-                                  rand=rand, test_trials=test_trials,
-                                  stick_trials=stick_trials, seed=seed,
-                                  sensitivity_trials=sensitivity_trials,
-                                  evaluator=evaluator, threads=threads)
-            if seeds > 1:
-                r = rb.run_robust_seeds(cfg, tuple(range(seed, seed + seeds)), out,
-                                        progress=say)
-                if json_out:
-                    _echo_json_file(out / "robust_seeds.json")
+        with own_out(out, "robust", "robust.json", "robust_seeds.json"):
+            if smoke:
+                r = rb.robust_smoke(out)
+            else:
+                rand = RandomizationConfig(trials=trials, aggregate=aggregate, quantile=quantile)
+                cfg = rb.RobustConfig(genome=genome, budget=budget, population=population,
+                                      rand=rand, test_trials=test_trials,
+                                      stick_trials=stick_trials, seed=seed,
+                                      sensitivity_trials=sensitivity_trials,
+                                      evaluator=evaluator, threads=threads)
+                if seeds > 1:
+                    r = rb.run_robust_seeds(cfg, tuple(range(seed, seed + seeds)), out,
+                                            progress=say)
+                    if json_out:
+                        _echo_json_file(out / "robust_seeds.json")
+                        return
+                    typer.echo(rb.format_robust_seeds(r))
+                    typer.echo(f"wrote {out}/robust_seeds.json, robust_seeds.md and "
+                               f"{out}/seed*/robust.json")
                     return
-                typer.echo(rb.format_robust_seeds(r))
-                typer.echo(f"wrote {out}/robust_seeds.json, robust_seeds.md and "
-                           f"{out}/seed*/robust.json")
-                return
-            r = rb.run_robust(cfg, out, progress=say)
+                r = rb.run_robust(cfg, out, progress=say)
     if json_out:
         _echo_json_file(out / "robust.json")
         return
@@ -450,7 +459,8 @@ def paper(
     with user_errors():
         cfg = PaperConfig(scale=scale, steps=tuple(step or STEPS), videos=videos,
                           evaluator=evaluator or "process", address=address or "")
-        r = run_paper(cfg, out, log=typer.echo)
+        with own_out(out, "paper", "paper.json", *(f"{s}/{s}.json" for s in STEPS[:-1])):
+            r = run_paper(cfg, out, log=typer.echo)
     wall = r.get("last_call", r)["wall_s"]
     typer.echo(f"{wall / 60:.1f} min; wrote {out}/paper.json and {out}/report/report.html")
 

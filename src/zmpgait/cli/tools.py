@@ -11,6 +11,7 @@ import typer
 from zmpgait.cli.app import (
     FLOAT,
     app,
+    own_out,
     user_errors,
 )
 from zmpgait.errors import ParameterError
@@ -116,24 +117,25 @@ def calibrate(
     from zmpgait.gait.tables import tables
 
     with user_errors():
-        if not (0.5 <= duration <= 60):
-            raise ParameterError(f"--duration = {duration:g} s; allowed: 0.5 to 60 s")
-        cfg = CalibrationConfig(duration=duration)
-        if quick:
-            cfg = dc.replace(cfg, tables=tuple(t for t in tables() if t.walk == "pg22"),
-                             stages=(8,), duration=min(duration, 2.0), walk_duration=2.0,
-                             draws=2, refine=7)
-        if quick or not check:
-            cfg = dc.replace(cfg, check=None)
-        say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
-        rows = cfg.rows
-        typer.echo(f"calibrating on {len(rows.published)} rows of {len(rows.tables)} "
-                   f"fitted tables, {sum(cfg.stages)} design points in {len(cfg.stages)} "
-                   "stages ...", err=True)
-        t0 = time.perf_counter()
-        cal = run_calibration(cfg, progress=say, grid_file=grid)
-        files = write_calibration(cal, out)
-        wall = time.perf_counter() - t0
+        with own_out(out, "calibration", "calibration.json"):
+            if not (0.5 <= duration <= 60):
+                raise ParameterError(f"--duration = {duration:g} s; allowed: 0.5 to 60 s")
+            cfg = CalibrationConfig(duration=duration)
+            if quick:
+                cfg = dc.replace(cfg, tables=tuple(t for t in tables() if t.walk == "pg22"),
+                                 stages=(8,), duration=min(duration, 2.0), walk_duration=2.0,
+                                 draws=2, refine=7)
+            if quick or not check:
+                cfg = dc.replace(cfg, check=None)
+            say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
+            rows = cfg.rows
+            typer.echo(f"calibrating on {len(rows.published)} rows of {len(rows.tables)} "
+                       f"fitted tables, {sum(cfg.stages)} design points in {len(cfg.stages)} "
+                       "stages ...", err=True)
+            t0 = time.perf_counter()
+            cal = run_calibration(cfg, progress=say, grid_file=grid)
+            files = write_calibration(cal, out)
+            wall = time.perf_counter() - t0
     d = {**cal.as_dict(), "wall_s": round(wall, 1)}
     if json_out:
         typer.echo(strict_json(d))

@@ -80,3 +80,19 @@ def describe(p: dict[str, Any]) -> str:
             + f", MuJoCo {get('mujoco_version')}, NumPy {get('numpy_version')}, "
               f"SciPy {get('scipy_version')}, Python {get('python_version')} on "
               f"{get('platform')}, {get('utc_time')}: {get('command')}")
+
+
+def made_by_zmpgait(path: str | Path) -> bool:
+    """Whether ``path`` is a JSON record zmpgait wrote: a regular file of its folder
+    (no link) holding an object whose ``provenance`` names a zmpgait version (what
+    :func:`~zmpgait.io.jsonio.write_json` adds); an output folder of an older
+    zmpgait, which wrote no marker, is recognised by it."""
+    from zmpgait.errors import ZmpgaitError
+    from zmpgait.io.readers import read_json
+
+    try:
+        record = read_json(path, "record", follow=False)
+    except ZmpgaitError:
+        return False
+    prov = record.get("provenance")
+    return isinstance(prov, dict) and isinstance(prov.get("zmpgait_version"), str)

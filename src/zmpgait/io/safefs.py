@@ -33,7 +33,7 @@ import os
 import secrets
 import stat
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -321,7 +321,7 @@ def refuse_root_or_home(folder: Path, what: str, kind: str) -> None:
 
 def check_folder(folder: str | Path, kind: str, *, names: Iterable[str] = (),
                  required: Iterable[str] = (), force: bool = False, what: str = "--out",
-                 fix: str = "") -> Path:
+                 fix: str = "", older: Callable[[Path], bool] | None = None) -> Path:
     """Whether a command may write its ``kind`` outputs into ``folder``; nothing is
     written (:func:`claim_folder` checks with it, then makes the folder its own).
 
@@ -329,7 +329,8 @@ def check_folder(folder: str | Path, kind: str, *, names: Iterable[str] = (),
     (:func:`has_marker`: the command wrote there before). With ``force`` it also
     may where every entry matches one of ``names`` (glob patterns) and the
     ``required`` ones are all there: what an older zmpgait, which wrote no marker,
-    left there. Anything else is refused.
+    left there; and where ``older(folder)`` says an older zmpgait made it (its record
+    file, written with zmpgait's provenance, is there). Anything else is refused.
 
     Raises:
         UnsafeWrite: ``/`` or the home folder; a folder holding other files (they
@@ -340,7 +341,8 @@ def check_folder(folder: str | Path, kind: str, *, names: Iterable[str] = (),
     refuse_root_or_home(folder, what, kind)
     if os.path.lexists(folder) and not folder.is_dir():
         raise UnsafeWrite(f"{what} {folder} is a file; a folder is expected")
-    if folder.is_dir() and not has_marker(folder, kind):
+    if folder.is_dir() and not has_marker(folder, kind) \
+            and not (older is not None and older(folder)):
         held = sorted(p.name for p in folder.iterdir())
         pats = tuple(names)
         others = [n for n in held if not any(fnmatch.fnmatchcase(n, p) for p in pats)]
@@ -359,11 +361,11 @@ def check_folder(folder: str | Path, kind: str, *, names: Iterable[str] = (),
 
 def claim_folder(folder: str | Path, kind: str, *, names: Iterable[str] = (),
                  required: Iterable[str] = (), force: bool = False, what: str = "--out",
-                 fix: str = "") -> Path:
+                 fix: str = "", older: Callable[[Path], bool] | None = None) -> Path:
     """Make ``folder`` a ``kind`` output folder of the command's own (made where
     absent, its marker written) if :func:`check_folder` allows it; return it."""
     folder = check_folder(folder, kind, names=names, required=required, force=force,
-                          what=what, fix=fix)
+                          what=what, fix=fix, older=older)
     make_folder(folder)
     if not has_marker(folder, kind):
         write_marker(folder, kind)
