@@ -274,3 +274,24 @@ def test_any_bytes_as_json_or_toml_are_read_or_refused_on_one_line(tmp_path, dat
     assert got is None or isinstance(got, dict)
     got = _one_line_or_read(lambda: read_toml(p, "gait file"), p)
     assert got is None or isinstance(got, dict)
+
+
+def test_a_folders_file_is_read_as_its_own_and_fields_are_checked(tmp_path):
+    from zmpgait.io.readers import Number, check_fields, read_text
+
+    (tmp_path / "real.txt").write_text("outside")
+    (tmp_path / "link.txt").symlink_to(tmp_path / "real.txt")
+    assert read_text(tmp_path / "link.txt", "file", 100) == "outside"  # a given file: followed
+    with pytest.raises(ParameterError, match="link.txt is a symbolic link; zmpgait reads a "
+                                             "folder's own files"):
+        read_text(tmp_path / "link.txt", "file", 100, follow=False)
+    spec = {"a": {str: {"runs": [{"x": Number}, 1]}}, "b?": str}
+    assert check_fields({"a": {"g": {"runs": [{"x": 1.5}]}}, "b": None}, spec, "f") is not None
+    for obj, words in (([], "f: it is an array, not an object"),
+                       ({}, "f: it has no field a"),
+                       ({"a": {"g": {"runs": []}}}, "field a.g.runs holds 0 values"),
+                       ({"a": {"g": {"runs": [{"x": True}]}}},
+                        "field a.g.runs\\[0\\].x is true or false, not a number"),
+                       ({"a": {}, "b": 5}, "field b is a number, not a string")):
+        with pytest.raises(ParameterError, match=words):
+            check_fields(obj, spec, "f")

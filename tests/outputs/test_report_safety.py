@@ -314,3 +314,16 @@ def test_report_out_is_a_new_empty_or_report_folder(tmp_path):
     for _ in range(2):  # the default, inside the walk folder: made, then its own
         assert _report(str(run))[0] == 0
     assert (run / "report" / ".zmpgait-report").is_file()
+
+
+def test_runs_reads_no_file_through_a_link(tmp_path):
+    secret = tmp_path / "secret.json"
+    secret.write_text(json.dumps({"trials": SECRET.decode(), "provenance": {
+        "utc_time": SECRET.decode()}}))
+    run = _evolve_run(tmp_path / "root" / "run")
+    (run / "summary.json").unlink()
+    (run / "summary.json").symlink_to(secret)
+    res = CliRunner().invoke(app, ["runs", str(tmp_path / "root")])
+    assert res.exit_code == 0, res.output
+    assert "unreadable: run summary" in res.output and "is a symbolic link" in res.output
+    assert SECRET.decode()[:20] not in res.output
