@@ -282,8 +282,8 @@ def test_a_folders_file_is_read_as_its_own_and_fields_are_checked(tmp_path):
     (tmp_path / "real.txt").write_text("outside")
     (tmp_path / "link.txt").symlink_to(tmp_path / "real.txt")
     assert read_text(tmp_path / "link.txt", "file", 100) == "outside"  # a given file: followed
-    with pytest.raises(ParameterError, match="link.txt is a symbolic link; zmpgait reads a "
-                                             "folder's own files"):
+    with pytest.raises(ParameterError, match=r"link\.txt is a symbolic link; zmpgait reads "
+                                             "a folder's own files"):
         read_text(tmp_path / "link.txt", "file", 100, follow=False)
     spec = {"a": {str: {"runs": [{"x": Number}, 1]}}, "b?": str}
     assert check_fields({"a": {"g": {"runs": [{"x": 1.5}]}}, "b": None}, spec, "f") is not None

@@ -303,44 +303,45 @@ def test_a_stop_before_the_first_checkpoint_says_what_is_left(tmp_path, tiny):
     assert (run / "config.toml").exists()
 
 
+def _started(run: Path, proc: subprocess.Popen) -> None:
+    """Wait until the command has made its run folder (its marker): the run begins."""
+    while not (run / ".zmpgait-run").exists() and proc.poll() is None:
+        time.sleep(0.005)
+
+
 @pytest.mark.slow
-def test_twenty_runs_killed_at_random_moments_all_resume_to_the_same_end(tmp_path, tiny):
-    """kill -9 at a moment drawn uniformly over an uninterrupted run's time (the
-    command's start to its end), 20 times: each resumes with --resume and ends with the
-    uninterrupted run's log, best gait and fitness."""
+def test_twenty_runs_killed_at_random_moments_all_resume_to_the_same_end(tmp_path):
+    """kill -9 at a moment drawn uniformly over an uninterrupted run's time (from its
+    folder's making to the command's end; 10 generations), 20 times: each resumes with
+    --resume and ends with the uninterrupted run's log, best gait and fitness."""
     import random
 
-    src, _ = tiny
-    (tmp_path / "tiny.toml").write_text(TINY)
+    (tmp_path / "tiny.toml").write_text(TINY.replace("generations = 2", "generations = 10"))
     args = ["evolve", "--config", str(tmp_path / "tiny.toml"), "--no-progress"]
+    ref = tmp_path / "ref"
+    proc = subprocess.Popen([*CLI, *args, "--out", str(ref)], stdout=subprocess.DEVNULL)
+    _started(ref, proc)
     t0 = time.perf_counter()
-    subprocess.run([*CLI, *args, "--out", str(tmp_path / "timed")], check=True,
-                   capture_output=True, timeout=300)
+    assert proc.wait(timeout=300) == 0
     span = time.perf_counter() - t0
     rng, outcomes = random.Random(33), []
     for k in range(20):
         run = tmp_path / f"run{k}"
         proc = subprocess.Popen([*CLI, *args, "--out", str(run)], stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)
+        _started(run, proc)
         try:
             proc.wait(timeout=rng.uniform(0.0, span))
+            outcomes.append("finished")
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        if not run.exists():  # killed before the command made its folder: a plain rerun
-            subprocess.run([*CLI, *args, "--out", str(run)], check=True,
-                           capture_output=True, timeout=300)
-            outcomes.append("before the folder")
-        else:
-            if (run / "summary.json").exists() and proc.returncode == 0:
-                outcomes.append("finished")
-            else:
-                outcomes.append("killed")
-            res = subprocess.run([*CLI, "evolve", "--resume", str(run), "--no-progress"],
-                                 capture_output=True, text=True, timeout=300)
-            assert res.returncode == 0, (k, res.stderr)
-        assert _results(run) == _results(src), k
-    assert outcomes.count("killed") >= 10, outcomes  # the draws hit the run, not its edges
+            proc.wait()
+            outcomes.append("killed" if (run / "checkpoint.json").exists() else "no checkpoint")
+        res = subprocess.run([*CLI, "evolve", "--resume", str(run), "--no-progress"],
+                             capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, (k, outcomes[-1], res.stderr)
+        assert _results(run) == _results(ref), (k, outcomes[-1])
+    assert outcomes.count("finished") <= 5, outcomes  # the kills hit the runs
 
 
 @pytest.mark.e2e
