@@ -39,6 +39,18 @@ def _bad_files(tmp_path):
             tmp_path / "missing.toml": "does not exist"}
 
 
+def test_a_file_too_deep_to_parse_names_its_deepest_field(tmp_path):
+    f = tmp_path / "deep.toml"
+    for text, field in (("[timing]\nperiod = " + "[" * 3000 + "0.4" + "]" * 3000, "timing.period"),
+                        ('name = "[[[" # [[[\n[locus]\nfront_lift = 20.0\n[posture]\n'
+                         "x = [\n" + "[" * 3000 + "]" * 3000 + "]\n", "posture.x"),
+                        ("a = " + "{b = " * 3000 + "1" + "}" * 3000, "a")):
+        f.write_text(text)
+        with pytest.raises(ParameterError, match=f"{f}: field {field} holds arrays or tables "
+                                                  "nested too deeply"):
+            read_toml(f, "gait file")
+
+
 def test_only_regular_utf8_files_of_bounded_size_are_read(tmp_path):
     for path, words in _bad_files(tmp_path).items():
         with pytest.raises(ParameterError, match=words) as exc:
@@ -124,6 +136,9 @@ def test_model_out_that_is_a_file_is_one_line(tmp_path):
 
 @pytest.mark.parametrize("args, words", [
     (["walk", "--duration", "abc"], "Invalid value for '--duration'"),
+    # float() takes these (10, 2); a number option does not
+    (["walk", "--duration", "1_0"], "'1_0' is not a number: digits with one '.'"),
+    (["walk", "--speed", "٢"], "'٢' is not a number"),
     (["walkk"], "No such command 'walkk'"),
     (["evolve", "--population"], "requires an argument"),
 ])
@@ -442,3 +457,35 @@ def test_a_threshold_that_stops_before_the_first_generation_is_refused():
     assert config_from_dict({"ga": {"fitness_threshold": math.inf}}).ga.fitness_threshold == \
         math.inf
     assert config_from_dict({"objective": {"max_frame_loss": math.inf}}).objective.plain
+
+
+def test_every_out_folder_is_new_empty_or_the_commands_own(tmp_path):
+    """experiment, paper, model and calibrate --out: a folder holding someone's files
+    is refused before any work, the files unchanged; an input refused leaves no folder
+    and no marker behind; an older zmpgait's folder is known by its record."""
+    from typer.testing import CliRunner
+
+    from zmpgait.cli import app
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    for args in (["experiment", "learning"], ["paper", "--scale", "smoke"], ["model"],
+                 ["calibrate", "--quick"]):
+        res = CliRunner().invoke(app, [*args, "--out", str(mine)])
+        assert res.exit_code == 2, (args, res.output)
+        assert "holds files that are not a zmpgait" in res.output and "notes.txt" in res.output
+        assert len(res.output.strip().splitlines()) == 1, res.output
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+    new = tmp_path / "new"
+    res = CliRunner().invoke(app, ["experiment", "learning", "--out", str(new),
+                                   "--population", "1"])
+    assert res.exit_code == 2 and "population" in res.output, res.output
+    assert not new.exists()  # the refused input left nothing
+    older = tmp_path / "older"  # an older zmpgait's learning folder: its record, no marker
+    older.mkdir()
+    strict = '{"genomes": {}, "provenance": {"zmpgait_version": "0.9"}}'
+    (older / "learning.json").write_text(strict)
+    res = CliRunner().invoke(app, ["experiment", "learning", "--out", str(older),
+                                   "--population", "1"])
+    assert res.exit_code == 2 and "population" in res.output, res.output  # taken, then refused

@@ -4,6 +4,7 @@ one-line user errors, ``--json`` output, the evaluator options, list parsers."""
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
@@ -39,6 +40,27 @@ def _main(
     """Evolve and measure ZMP-planned trot gaits of a simulated AIBO ERS-7."""
 
 
+_NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?"
+                     r"|[+-]?(inf|infinity|nan)", re.IGNORECASE)
+
+
+def _plain_float(value: Any) -> float:
+    """A number as a person writes it: ASCII digits, one ``.``, an exponent, a sign
+    (or ``inf``, ``nan``). Python's ``float()`` also takes ``1_0`` (10) and other
+    scripts' digits; a number option refuses them, naming the value and what is
+    allowed."""
+    if isinstance(value, str) and not _NUMBER.fullmatch(value.strip()):
+        raise typer.BadParameter(f"{value!r} is not a number: digits with one '.', an "
+                                 "exponent such as 'e-3' and a sign are allowed (no '_', "
+                                 "no spaces inside)")
+    return float(value)
+
+
+_plain_float.__name__ = "float"  # the metavar --help shows: FLOAT
+FLOAT = _plain_float
+"""The parser of every number option (``typer.Option(parser=FLOAT)``)."""
+
+
 JsonOut = Annotated[bool, typer.Option(
     "--json", help="print the result as one JSON object instead of the summary")]
 EvaluatorOpt = Annotated[str | None, typer.Option(
@@ -71,6 +93,30 @@ def user_errors() -> Iterator[None]:
 
         typer.echo(f"zmpgait: error: {shown(os_error_text(exc))}", err=True)
         raise typer.Exit(2) from None
+
+
+@contextlib.contextmanager
+def own_out(out: Path, kind: str, *records: str) -> Iterator[Path]:
+    """The command's own ``kind`` folder ``out`` while the block writes there
+    (:func:`~zmpgait.io.safefs.claim_folder`): new, empty, one it wrote (its
+    ``.zmpgait-<kind>`` marker), or an older zmpgait's, recognised by one of its
+    ``records`` (written with zmpgait's provenance) being there; else refused
+    before the block. A block that ends having written nothing (its input refused)
+    leaves the folder as it was: no marker, no folder it made."""
+    from zmpgait.io.provenance import made_by_zmpgait
+    from zmpgait.io.safefs import claim_folder, has_marker, marker_path
+
+    existed, marked = out.exists(), has_marker(out, kind)
+    claim_folder(out, kind, older=lambda d: any(made_by_zmpgait(d / r) for r in records))
+    try:
+        yield out
+    finally:
+        marker = marker_path(out, kind)
+        with contextlib.suppress(OSError):
+            if not marked and [p.name for p in out.iterdir()] == [marker.name]:
+                marker.unlink()
+                if not existed:
+                    out.rmdir()
 
 
 def _execution(evaluator: str | None, address: str | None, base: Any = None) -> Any:

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from zmpgait.cli.app import (
+    FLOAT,
     AddressOpt,
     EvaluatorOpt,
     JsonOut,
@@ -16,6 +17,7 @@ from zmpgait.cli.app import (
     _execution,
     _numbers,
     app,
+    own_out,
     user_errors,
 )
 from zmpgait.errors import ParameterError
@@ -50,10 +52,11 @@ def experiment_learning(
     from zmpgait.experiments.learning import LearningConfig, run_learning
 
     with user_errors():
-        d = run_learning(LearningConfig(seeds=tuple(range(seeds)), population=population,
-                                        generations=generations,
-                                        evolve=_execution(evaluator, address)), out,
-                         force=force)
+        with own_out(out, "learning", "learning.json"):
+            d = run_learning(LearningConfig(seeds=tuple(range(seeds)), population=population,
+                                            generations=generations,
+                                            evolve=_execution(evaluator, address)), out,
+                             force=force)
     if json_out:
         _echo_json_file(out / "learning.json")
         return
@@ -94,11 +97,12 @@ def experiment_optimizers(
         base = _execution(evaluator, address,
                           load_config(config) if config is not None else EvolveConfig())
         kinds = tuple(_csv([optimizers], "--optimizers")) if optimizers else OPTIMIZERS
-        run_optimizers(OptimizersConfig(budget=budget, seeds=tuple(range(seeds)),
-                                        population=population, optimizers=kinds,
-                                        evolve=base,
-                                        genomes=tuple(_csv([genomes], "--genomes"))
-                                        if genomes else ()), out, force=force)
+        with own_out(out, "optimizers", "optimizers.json"):
+            run_optimizers(OptimizersConfig(budget=budget, seeds=tuple(range(seeds)),
+                                            population=population, optimizers=kinds,
+                                            evolve=base,
+                                            genomes=tuple(_csv([genomes], "--genomes"))
+                                            if genomes else ()), out, force=force)
     if json_out:
         _echo_json_file(out / "optimizers.json")
         return
@@ -139,7 +143,8 @@ def experiment_weights(
         if learning is not None and not (learning / "learning.json").exists():
             raise ParameterError(f"--learning {learning}: no learning.json there; run "
                                  "zmpgait experiment learning --out it first")
-        d = run_weights(cfg, out, force=force, learning=learning)
+        with own_out(out, "weights", "weights.json"):
+            d = run_weights(cfg, out, force=force, learning=learning)
     if json_out:
         _echo_json_file(out / "weights.json")
         return
@@ -161,7 +166,8 @@ def experiment_start(
 
     with user_errors():
         gaits = _experiment_gaits(gaits_from)
-        run_start(gaits, StartConfig(trials=trials), out)
+        with own_out(out, "start", "start.json"):
+            run_start(gaits, StartConfig(trials=trials), out)
     if json_out:
         _echo_json_file(out / "start.json")
         return
@@ -172,12 +178,14 @@ def experiment_start(
 @experiment_app.command("psd")
 def experiment_psd(
     out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/psd"),
-    speed: Annotated[float, typer.Option(help="target measured speed [mm/s]")] = 310.0,
+    speed: Annotated[float, typer.Option(
+        parser=FLOAT, help="target measured speed [mm/s]")] = 310.0,
     gaits_from: Annotated[Path | None, typer.Option(
         "--from", help="a learning experiment folder (its best_zmp.toml and "
         "best_kinematic.toml); default: the zmp-trot and trot presets")] = None,
     trials: Annotated[int, typer.Option(min=1, help="repeated trials per gait")] = 10,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 10.0,
     periods: Annotated[list[str] | None, typer.Option(
         help="also compare both gaits at each of these common periods [s], "
              "comma-separated: --periods 0.28,0.32,0.36,0.40,0.45")] = None,
@@ -190,7 +198,8 @@ def experiment_psd(
         cfg = PsdConfig(speed=speed, trials=trials, duration=duration,
                         periods=tuple(_numbers(periods, "--periods", "s")))
         gaits = _experiment_gaits(gaits_from)
-        r = run_psd(gaits, cfg, out)
+        with own_out(out, "psd", "psd.json"):
+            r = run_psd(gaits, cfg, out)
     if json_out:
         _echo_json_file(out / "psd.json")
         return
@@ -256,7 +265,8 @@ def experiment_terrain(
                             diameters=TerrainConfig().diameters if diameter_trials else (),
                             sticks=kinds, sweep_sticks=sweep_sticks,
                             matched_clearance=matched_clearance)
-        run_terrain(gaits, cfg, out)
+        with own_out(out, "terrain", "terrain.json"):
+            run_terrain(gaits, cfg, out)
     if json_out:
         _echo_json_file(out / "terrain.json")
         return
@@ -334,26 +344,27 @@ def experiment_topspeed(
     with user_errors():
         if band_only and presets_only:
             raise ParameterError("--band-only and --presets-only: choose one")
-        if band_only:
-            if not band:
-                raise ParameterError("--band-only and --no-band: nothing to do")
-            run_topspeed_band(out, TopSpeedConfig(band_limits=band_limits, criterion=criterion),
-                              calibration, progress=say)
-        elif presets_only:
-            gaits = _experiment_gaits(gaits_from)
-            run_topspeed_presets(out, TopSpeedConfig(check_trials=check_trials,
-                                                     criterion=criterion),
-                                 gaits["kinematic"], progress=say)
-        else:
-            gaits = _experiment_gaits(gaits_from)
-            run_topspeed(gaits["zmp"], gaits["kinematic"],
-                         TopSpeedConfig(population=population, generations=generations,
-                                        repeats=repeats, check_trials=check_trials,
-                                        criterion=criterion, presets=presets,
-                                        band=band, band_limits=band_limits,
-                                        evaluator=evaluator or "process",
-                                        address=address or ""), out,
-                         calibration, progress=say)
+        with own_out(out, "topspeed", "topspeed.json"):
+            if band_only:
+                if not band:
+                    raise ParameterError("--band-only and --no-band: nothing to do")
+                run_topspeed_band(out, TopSpeedConfig(band_limits=band_limits, criterion=criterion),
+                                  calibration, progress=say)
+            elif presets_only:
+                gaits = _experiment_gaits(gaits_from)
+                run_topspeed_presets(out, TopSpeedConfig(check_trials=check_trials,
+                                                         criterion=criterion),
+                                     gaits["kinematic"], progress=say)
+            else:
+                gaits = _experiment_gaits(gaits_from)
+                run_topspeed(gaits["zmp"], gaits["kinematic"],
+                             TopSpeedConfig(population=population, generations=generations,
+                                            repeats=repeats, check_trials=check_trials,
+                                            criterion=criterion, presets=presets,
+                                            band=band, band_limits=band_limits,
+                                            evaluator=evaluator or "process",
+                                            address=address or ""), out,
+                             calibration, progress=say)
     if json_out:
         _echo_json_file(out / "topspeed.json")
         return
@@ -380,7 +391,8 @@ def experiment_robust(
     genome: Annotated[str, typer.Option(help="zmp (all genes) or kinematic")] = "zmp",
     aggregate: Annotated[str, typer.Option(
         help="mean or quantile of the K randomised fitnesses")] = "mean",
-    quantile: Annotated[float, typer.Option(help="q of --aggregate quantile")] = 0.25,
+    quantile: Annotated[float, typer.Option(
+        parser=FLOAT, help="q of --aggregate quantile")] = 0.25,
     seed: Annotated[int, typer.Option(min=0, help="GA seed and trial streams")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="GA seeds SEED..SEED+N-1, one pair each in OUT/seedN, compared across "
@@ -400,26 +412,27 @@ def experiment_robust(
         typer.echo(line, err=True)
 
     with user_errors():
-        if smoke:
-            r = rb.robust_smoke(out)
-        else:
-            rand = RandomizationConfig(trials=trials, aggregate=aggregate, quantile=quantile)
-            cfg = rb.RobustConfig(genome=genome, budget=budget, population=population,
-                                  rand=rand, test_trials=test_trials,
-                                  stick_trials=stick_trials, seed=seed,
-                                  sensitivity_trials=sensitivity_trials,
-                                  evaluator=evaluator, threads=threads)
-            if seeds > 1:
-                r = rb.run_robust_seeds(cfg, tuple(range(seed, seed + seeds)), out,
-                                        progress=say)
-                if json_out:
-                    _echo_json_file(out / "robust_seeds.json")
+        with own_out(out, "robust", "robust.json", "robust_seeds.json"):
+            if smoke:
+                r = rb.robust_smoke(out)
+            else:
+                rand = RandomizationConfig(trials=trials, aggregate=aggregate, quantile=quantile)
+                cfg = rb.RobustConfig(genome=genome, budget=budget, population=population,
+                                      rand=rand, test_trials=test_trials,
+                                      stick_trials=stick_trials, seed=seed,
+                                      sensitivity_trials=sensitivity_trials,
+                                      evaluator=evaluator, threads=threads)
+                if seeds > 1:
+                    r = rb.run_robust_seeds(cfg, tuple(range(seed, seed + seeds)), out,
+                                            progress=say)
+                    if json_out:
+                        _echo_json_file(out / "robust_seeds.json")
+                        return
+                    typer.echo(rb.format_robust_seeds(r))
+                    typer.echo(f"wrote {out}/robust_seeds.json, robust_seeds.md and "
+                               f"{out}/seed*/robust.json")
                     return
-                typer.echo(rb.format_robust_seeds(r))
-                typer.echo(f"wrote {out}/robust_seeds.json, robust_seeds.md and "
-                           f"{out}/seed*/robust.json")
-                return
-            r = rb.run_robust(cfg, out, progress=say)
+                r = rb.run_robust(cfg, out, progress=say)
     if json_out:
         _echo_json_file(out / "robust.json")
         return
@@ -446,7 +459,8 @@ def paper(
     with user_errors():
         cfg = PaperConfig(scale=scale, steps=tuple(step or STEPS), videos=videos,
                           evaluator=evaluator or "process", address=address or "")
-        r = run_paper(cfg, out, log=typer.echo)
+        with own_out(out, "paper", "paper.json", *(f"{s}/{s}.json" for s in STEPS[:-1])):
+            r = run_paper(cfg, out, log=typer.echo)
     wall = r.get("last_call", r)["wall_s"]
     typer.echo(f"{wall / 60:.1f} min; wrote {out}/paper.json and {out}/report/report.html")
 
@@ -459,10 +473,14 @@ def report(
     out: Annotated[Path | None, typer.Option(
         help="report folder (default: RUN/report for one folder, else runs/report)")] = None,
     videos: Annotated[bool, typer.Option(help="render the best gaits' videos")] = True,
+    force: Annotated[bool, typer.Option(
+        help="replace the files of a report folder an older zmpgait wrote (no "
+             ".zmpgait-report marker)")] = False,
 ) -> None:
-    """One self-contained HTML page (and Markdown) of a run or of experiments."""
+    """One self-contained HTML page (and Markdown) of a run or of experiments, into a
+    new or empty folder or one report wrote before."""
     from zmpgait.outputs.report import build_report
 
     with user_errors():
-        md, page = build_report(run_dirs, out, videos=videos, log=typer.echo)
+        md, page = build_report(run_dirs, out, videos=videos, log=typer.echo, force=force)
     typer.echo(f"wrote {md} and {page}")

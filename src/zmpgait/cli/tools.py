@@ -9,7 +9,9 @@ from typing import Annotated
 import typer
 
 from zmpgait.cli.app import (
+    FLOAT,
     app,
+    own_out,
     user_errors,
 )
 from zmpgait.errors import ParameterError
@@ -22,7 +24,8 @@ def bench(
         "--evolve", help="time a GA population's evaluation instead")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     repeats: Annotated[int, typer.Option(min=1, help="rounds; medians are reported")] = 9,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 10.0,
     threads: Annotated[int | None, typer.Option(help="batch threads (default: all cores)")] = None,
     evaluator: Annotated[str | None, typer.Option(
         help="with --evolve: process, threaded, serial, ray or warp (default: evolve's; "
@@ -84,7 +87,8 @@ def calibrate(
     quick: Annotated[bool, typer.Option(
         help="the PG22 tables only, one stage of 8 points, 2 s walks, 2 draws, no "
              "plausibility check (a smoke run, not a calibration)")] = False,
-    duration: Annotated[float, typer.Option(help="walking time per table row [s]")] = 4.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per table row [s]")] = 4.0,
     check: Annotated[bool, typer.Option(
         "--check/--no-check", help="the plausibility check: the published walks' "
         "families at growing strides, checked for stability")] = True,
@@ -113,24 +117,25 @@ def calibrate(
     from zmpgait.gait.tables import tables
 
     with user_errors():
-        if not (0.5 <= duration <= 60):
-            raise ParameterError(f"--duration = {duration:g} s; allowed: 0.5 to 60 s")
-        cfg = CalibrationConfig(duration=duration)
-        if quick:
-            cfg = dc.replace(cfg, tables=tuple(t for t in tables() if t.walk == "pg22"),
-                             stages=(8,), duration=min(duration, 2.0), walk_duration=2.0,
-                             draws=2, refine=7)
-        if quick or not check:
-            cfg = dc.replace(cfg, check=None)
-        say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
-        rows = cfg.rows
-        typer.echo(f"calibrating on {len(rows.published)} rows of {len(rows.tables)} "
-                   f"fitted tables, {sum(cfg.stages)} design points in {len(cfg.stages)} "
-                   "stages ...", err=True)
-        t0 = time.perf_counter()
-        cal = run_calibration(cfg, progress=say, grid_file=grid)
-        files = write_calibration(cal, out)
-        wall = time.perf_counter() - t0
+        with own_out(out, "calibration", "calibration.json"):
+            if not (0.5 <= duration <= 60):
+                raise ParameterError(f"--duration = {duration:g} s; allowed: 0.5 to 60 s")
+            cfg = CalibrationConfig(duration=duration)
+            if quick:
+                cfg = dc.replace(cfg, tables=tuple(t for t in tables() if t.walk == "pg22"),
+                                 stages=(8,), duration=min(duration, 2.0), walk_duration=2.0,
+                                 draws=2, refine=7)
+            if quick or not check:
+                cfg = dc.replace(cfg, check=None)
+            say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
+            rows = cfg.rows
+            typer.echo(f"calibrating on {len(rows.published)} rows of {len(rows.tables)} "
+                       f"fitted tables, {sum(cfg.stages)} design points in {len(cfg.stages)} "
+                       "stages ...", err=True)
+            t0 = time.perf_counter()
+            cal = run_calibration(cfg, progress=say, grid_file=grid)
+            files = write_calibration(cal, out)
+            wall = time.perf_counter() - t0
     d = {**cal.as_dict(), "wall_s": round(wall, 1)}
     if json_out:
         typer.echo(strict_json(d))
@@ -142,7 +147,8 @@ def calibrate(
 @app.command(name="sway-mode")
 def sway_mode(
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 10.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 10.0,
 ) -> None:
     """Identify the body's lateral sway mode: the command K with which the ZMP trot's
     CoM follows its planned sway (a coarse then a fine grid of K, one trial each)."""
@@ -159,7 +165,8 @@ def sway_mode(
 @app.command(name="tables")
 def tables_command(
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
-    duration: Annotated[float, typer.Option(help="walking time per trial [s]")] = 6.0,
+    duration: Annotated[float, typer.Option(
+        parser=FLOAT, help="walking time per trial [s]")] = 6.0,
     walk: Annotated[str | None, typer.Option(
         help="only this walk's tables (normal, normal-grab, pg22, fastforward, pg31)")] = None,
     set_: Annotated[list[str] | None, typer.Option(
