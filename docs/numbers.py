@@ -20,6 +20,11 @@ import json
 import sys
 from pathlib import Path
 
+# Run as a script, this file's folder comes first on sys.path, where the file's
+# name would shadow the standard library's ``numbers`` (which NumPy imports).
+if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "numbers.json"
 
@@ -59,6 +64,8 @@ QUOTES = (
      "best_gait.over_draws.speed_over_planned.p5", ".2f"),
     ("best speed over planned, 95 % of the draws",
      "best_gait.over_draws.speed_over_planned.p95", ".2f"),
+    ("published walks' speed over planned, lowest", "published_walks.min", ".2f"),
+    ("published walks' speed over planned, highest", "published_walks.max", ".2f"),
 )
 
 
@@ -112,6 +119,20 @@ def best_gait(path: Path) -> dict:
             "over_draws": walk_over_draws(gait)}
 
 
+def published_ratios() -> dict:
+    """The real robots' speed over the planned stride per period of each forward
+    walk of the calibration set (its published speed over the gait's planned
+    speed, as built from its source): the range the model was checked on."""
+    from zmpgait.gait.calibration_set import calibration_set
+
+    ratios = {w.name: w.published / w.make().planned_speed for w in calibration_set()
+              if w.quantity == "path_speed_mm_s"}
+    lo, hi = min(ratios, key=ratios.get), max(ratios, key=ratios.get)
+    return {"source": "zmpgait.gait.calibration_set: published speed / planned speed",
+            "speed_over_planned": ratios, "min": ratios[lo], "min_walk": lo,
+            "max": ratios[hi], "max_walk": hi}
+
+
 def build(default: Path, paper: Path) -> dict:
     """The file's content from a main-job run folder and a ``zmpgait paper`` folder."""
     import tomllib
@@ -133,6 +154,7 @@ def build(default: Path, paper: Path) -> dict:
         "paper": {"command": "make paper", "source": "runs/paper/report/verdicts.json",
                   "claims": verdicts["claims"], "wall_min": wall / 60.0},
         "best_gait": best_gait(default / "best_gait.toml"),
+        "published_walks": published_ratios(),
     }
     data["quotes"] = [{"name": n, "of": p, "format": f, "text": format(value(data, p), f)}
                       for n, p, f in QUOTES]
