@@ -84,7 +84,15 @@ def test_with_noise_it_completes_and_measures_otherwise(tmp_path, in_process):
     assert r.exit_code == 0, r.output
     a, b = _fitnesses(out), _fitnesses(in_process)
     assert len(a) == len(b) and a != b
-    assert [x is None for x in a] == [x is None for x in b]  # the same gaits infeasible
+
+    def infeasible_of_the_first_generation(folder):  # the same gaits in both runs
+        recs = [json.loads(line) for line in
+                (folder / "individuals.jsonl").read_text().splitlines()]
+        return [r["reason"].startswith("infeasible") for r in recs if r["generation"] == 0]
+    # the same gaits infeasible (noise changes the measured terms, and so which gaits
+    # the later generations breed, not what can be planned)
+    assert infeasible_of_the_first_generation(out) == \
+        infeasible_of_the_first_generation(in_process)
 
 
 def test_a_program_that_always_crashes_stops_the_run_on_one_line(tmp_path):

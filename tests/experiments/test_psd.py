@@ -86,16 +86,17 @@ def test_psd_config_checks_its_periods():
 
 
 def test_period_sweep_gives_one_row_per_period_and_a_reason_where_not_reached(sim):
-    # 500 mm/s: at 0.28 s a 140 mm step; at 0.45 s a 225 mm step the ZMP gait's
-    # paws cannot reach
-    cfg = PsdConfig(speed=500.0, trials=2, duration=2.5, max_search=4, periods=(0.28, 0.45))
+    # 450 mm/s: at 0.28 s a 126 mm step; at 0.45 s a 202 mm step the ZMP gait's
+    # paws cannot reach (at 500 mm/s its full lateral sway takes a fore paw out
+    # of its workspace at 0.28 s as well)
+    cfg = PsdConfig(speed=450.0, trials=2, duration=2.5, max_search=4, periods=(0.28, 0.45))
     rows = period_sweep(sim, {"zmp": zmp_trot(), "kinematic": trot()}, cfg)
     assert [r["period_s"] for r in rows] == [0.28, 0.45]
     ok, bad = rows
     assert ok["reached"] and ok["reason"] == ""
     assert ok["f0_hz"] == pytest.approx(1 / 0.28) and ok["split_hz"] == pytest.approx(1.5 / 0.28)
     for g in ok["gaits"].values():
-        assert g["period_s"] == 0.28 and abs(g["matched_speed_mm_s"] - 500.0) <= 25.0
+        assert g["period_s"] == 0.28 and abs(g["matched_speed_mm_s"] - 450.0) <= 22.5
         for t in g["trials"]:  # per trial and axis the parts tile the band
             np.testing.assert_allclose(np.add(t["below_1p5f0"], t["above_1p5f0"]), t["band"],
                                        rtol=1e-9)

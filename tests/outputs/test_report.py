@@ -82,8 +82,10 @@ def test_report_of_an_evolve_run_is_one_self_contained_page(evolve_run, tmp_path
     assert page.count("data:image/png;base64,") == 1
     c = summary["check"]  # the check said whole, as evolve prints it: lane share and verdict
     verdict = "stable" if c["stable"] else f"not stable ({c['reason']})"
-    assert (f"in the lane in {100 * c['in_lane_fraction']:.0f} % of the trials: "
-            f"{verdict}.") in page, page
+    import html  # the page shows the run's text escaped ("70 % < 80 %" as &lt;)
+
+    assert html.escape(f"in the lane in {100 * c['in_lane_fraction']:.0f} % of the trials: "
+                       f"{verdict}.", quote=False) in page, page
     if "video skipped" not in page:
         assert page.count("data:video/mp4;base64,") == 1
     md = (evolve_run / "report" / "report.md").read_text()
