@@ -120,19 +120,26 @@ def own_file(path: str | Path, what: str, *, error: ErrorType = ParameterError) 
         error: missing, a symbolic link, or not a regular file (one line naming it).
     """
     path = Path(path)
+    _regular_stat(path, what, error, follow=False)
+    return path
+
+
+def _regular_stat(path: Path, what: str, error: ErrorType, follow: bool,
+                  hint: str = "") -> None:
+    """Raise ``error`` in one line where ``path`` is missing, unreadable or not a
+    regular file (``follow`` False: the path itself is checked, a link refused)."""
     try:
-        st = os.lstat(path)
+        st = os.stat(path) if follow else os.lstat(path)
     except FileNotFoundError:
         raise error(f"{what} {path} does not exist") from None
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
         why = _why(exc) if isinstance(exc, OSError) else "not a usable path"
         raise error(f"{what} {path} cannot be read ({why})") from None
     if stat.S_ISLNK(st.st_mode):
         raise link_refusal(path, what, error)
     kind = _file_kind(st.st_mode)
     if kind:
-        raise error(f"{what} {path} {kind}")
-    return path
+        raise error(f"{what} {path} {kind}{hint}")
 
 
 def is_own_file(path: str | Path) -> bool:
@@ -166,18 +173,7 @@ def open_regular(path: str | Path, what: str, limit: int, *, expected: str = "",
     """
     path = Path(path)
     hint = f"; {expected} is expected" if expected else ""
-    try:
-        st = os.stat(path) if follow else os.lstat(path)
-    except FileNotFoundError:
-        raise error(f"{what} {path} does not exist") from None
-    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
-        why = _why(exc) if isinstance(exc, OSError) else "not a usable path"
-        raise error(f"{what} {path} cannot be read ({why})") from None
-    if stat.S_ISLNK(st.st_mode):
-        raise link_refusal(path, what, error)
-    kind = _file_kind(st.st_mode)
-    if kind:
-        raise error(f"{what} {path} {kind}{hint}")
+    _regular_stat(path, what, error, follow, hint)  # before opening: a FIFO never blocks
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
     try:
         fd = os.open(path, flags if follow else flags | os.O_NOFOLLOW)

@@ -269,6 +269,21 @@ MARKER_PREFIX = ".zmpgait-"
 """Name prefix of the marker files (``.zmpgait-walk``) that make a folder a command's own."""
 
 
+def _marker_bytes(path: Path) -> bytes | None:
+    """The first bytes of a marker file: read only if it is a regular file (not a
+    link, never blocking on a FIFO); None where it is not one or cannot be read."""
+    try:
+        if not stat.S_ISREG(os.lstat(path).st_mode):
+            return None
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+        try:
+            return os.read(fd, _MARKER_MAX_BYTES)
+        finally:
+            os.close(fd)
+    except OSError:
+        return None
+
+
 def marker_path(folder: str | Path, kind: str) -> Path:
     """The marker file of a ``kind`` folder (``folder/.zmpgait-<kind>``)."""
     return Path(folder) / f"{MARKER_PREFIX}{kind}"
@@ -281,18 +296,8 @@ def _marker_head(kind: str) -> bytes:
 def has_marker(folder: str | Path, kind: str) -> bool:
     """Whether ``folder`` holds the marker of a ``kind`` folder (a regular file, not a
     link, whose first line :func:`write_marker` wrote)."""
-    path = marker_path(folder, kind)
-    try:
-        if not stat.S_ISREG(os.lstat(path).st_mode):
-            return False
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
-        try:
-            head = os.read(fd, _MARKER_MAX_BYTES)
-        finally:
-            os.close(fd)
-    except OSError:
-        return False
-    return head.startswith(_marker_head(kind))
+    head = _marker_bytes(marker_path(folder, kind))
+    return head is not None and head.startswith(_marker_head(kind))
 
 
 def write_marker(folder: str | Path, kind: str) -> Path:
@@ -388,17 +393,10 @@ def is_set_aside(d: str | Path) -> bool:
     try:
         if not stat.S_ISDIR(os.lstat(d).st_mode):
             return False
-        marker = d / SET_ASIDE_MARKER
-        if not stat.S_ISREG(os.lstat(marker).st_mode):
-            return False
-        fd = os.open(marker, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
-        try:
-            head = os.read(fd, _MARKER_MAX_BYTES)
-        finally:
-            os.close(fd)
     except OSError:
         return False
-    return head.split(b"\n", 1)[0] == SET_ASIDE_TEXT.encode()
+    head = _marker_bytes(d / SET_ASIDE_MARKER)
+    return head is not None and head.split(b"\n", 1)[0] == SET_ASIDE_TEXT.encode()
 
 
 def remove_set_aside(d: str | Path, names: Iterable[str]) -> bool:
