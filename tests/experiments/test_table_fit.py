@@ -59,7 +59,7 @@ def _linear_model(rows, seed=0):
 def test_exact_figures_give_back_the_constants_and_each_table_left_out():
     rows = _rows()
     walk = _linear_model(rows)
-    pts, stage, figs = run_design(AXES, rows, walk, stages=(16, 16))
+    pts, stage, figs = run_design(AXES, rows, walk, stages=(16, 16), local=0)
     fit = identify_tables(AXES, rows, pts, stage, figs, {a.name: None for a in AXES},
                           refine=15)
     assert fit.joint.model_error == pytest.approx(0.0, abs=2e-4)  # the floor: 1e-4
@@ -70,10 +70,9 @@ def test_exact_figures_give_back_the_constants_and_each_table_left_out():
     assert check_emulator(fit)["median"] < 1e-6  # linear: the emulator is exact
 
 
-def test_the_coarse_to_fine_design_finds_the_full_grids_posterior():
-    # a nonlinear walk: each row saturates in the no-load speed and peaks in the
-    # gain, with a model error of a few per cent (row-wise residuals)
-    rows = _rows(3)
+def _nonlinear_model(rows):
+    """Each row saturates in the no-load speed and peaks in the gain, with a
+    model error of a few per cent (row-wise residuals)."""
     rng = np.random.default_rng(4)
     resid = np.exp(rng.normal(0, 0.05, len(rows.published)))
     a = rng.uniform(0.5, 1.5, len(rows.published))
@@ -87,6 +86,14 @@ def test_the_coarse_to_fine_design_finds_the_full_grids_posterior():
         tq = (t / t0) ** (0.2 * a)
         cf = 1 + 0.3 * a * (c - c0)
         return rows.published * resid * sat ** a * peak * tq * cf
+    return f
+
+
+def test_the_coarse_to_fine_design_finds_the_full_grids_posterior():
+    # a nonlinear walk: each row saturates in the no-load speed and peaks in the
+    # gain, with a model error of a few per cent (row-wise residuals)
+    rows = _rows(3)
+    f = _nonlinear_model(rows)
 
     # the full grid: 9 points per axis, multilinear (the tool's own grid emulator)
     full_axes = tuple(Axis(x.name, tuple(x.refined(9)), x.log) for x in AXES)
@@ -94,7 +101,8 @@ def test_the_coarse_to_fine_design_finds_the_full_grids_posterior():
     grid = np.column_stack([m.ravel() for m in mesh])
     ref, ref_errors = table_posterior(Emulator(full_axes, f(grid).reshape(9, 9, 9, 9, -1)),
                                       rows.published, rows.groups(), refine=15)
-    pts, stage, figs = run_design(AXES, rows, lambda p: f(p)[0], stages=(16, 16, 8))
+    pts, stage, figs = run_design(AXES, rows, lambda p: f(p)[0], stages=(16, 16, 8),
+                                  local=0)
     fit = identify_tables(AXES, rows, pts, stage, figs, {x.name: None for x in AXES},
                           refine=15)
     q_ref = _unit(ref.quantiles((0.05, 0.5, 0.95)).T)
@@ -162,7 +170,8 @@ def test_later_stages_walk_around_the_best_walked_point():
     assert walked_best(rows, figs, errors) == 4
     walk = _linear_model(rows, seed=3)
     said = []
-    pts, stage, figs = run_design(AXES, rows, walk, stages=(16, 16, 8), say=said.append)
+    pts, stage, figs = run_design(AXES, rows, walk, stages=(16, 16, 8), say=said.append,
+                                  local=0)
     for s in (2, 3):
         before = stage < s
         _, e = table_posterior(ScatteredEmulator(AXES, pts[before], figs[before]),
@@ -175,3 +184,50 @@ def test_later_stages_walk_around_the_best_walked_point():
         tol = 1e-2  # the message's three figures
         assert np.all(box[0] <= np.maximum(best - MARGIN, 0) + tol)
         assert np.all(box[1] >= np.minimum(best + MARGIN, 1) - tol)
+
+
+def test_the_local_stage_walks_around_the_best_point_and_matches_the_exact_posterior():
+    """The local stage walks the box of LOCAL_HALF around the best point of the
+    earlier stages; on rows curved in the constants (each row's log figure
+    quadratic, with 3 % row errors) its linear emulator's posterior on the
+    widened box has the same maximum as the posterior of the walk itself (no
+    emulator) on the same grid, one grid step from the truth."""
+    from zmpgait.experiments.identification import (
+        _quadratic,
+        refined_points,
+        unit_cube,
+    )
+    from zmpgait.experiments.table_fit import LOCAL_HALF, walked_best
+
+    rows = _rows(40)
+    rng = np.random.default_rng(6)
+    n = len(rows.published)
+    resid, slope, curve = (rng.normal(0, 0.03, n), rng.normal(0, 1, (n, 4)),
+                           rng.normal(0, 1, (n, 4)))
+    u0 = unit_cube(AXES, TRUTH[None])[0]
+
+    def f(p):
+        d = unit_cube(AXES, np.atleast_2d(p)) - u0
+        return rows.published * np.exp(resid + d @ slope.T + 0.5 * (d ** 2) @ curve.T)
+
+    pts, stage, figs = run_design(AXES, rows, lambda p: f(p)[0], stages=(16, 12), local=12)
+    assert stage.tolist() == [1] * 16 + [2] * 12 + [3] * 12
+    before = stage < 3
+    _, e = table_posterior(ScatteredEmulator(AXES, pts[before], figs[before]),
+                           rows.published, rows.groups(), 13)
+    best = unit_cube(AXES, pts[before][[walked_best(rows, figs[before], e)]])[0]
+    u = unit_cube(AXES, pts[stage == 3])
+    assert np.all(u >= np.maximum(best - LOCAL_HALF, 0) - 1e-12)
+    assert np.all(u <= np.minimum(best + LOCAL_HALF, 1) + 1e-12)
+
+    fit = identify_tables(AXES, rows, pts, stage, figs, {x.name: None for x in AXES},
+                          refine=15, local_stage=3)
+    assert fit.box is not None and fit.joint.identified().all()
+    grid = refined_points(AXES, 15, box=fit.box)
+    q, _ = _quadratic(np.log(f(grid)) - np.log(rows.published), rows.groups(), fit.errors)
+    exact_map = unit_cube(AXES, grid[[int(np.argmin(q))]])[0]
+    got = unit_cube(AXES, fit.nominal[None])[0]
+    step = (fit.box[1] - fit.box[0]) / 14
+    np.testing.assert_array_less(np.abs(got - exact_map), 0.5 * step)  # the same node
+    np.testing.assert_array_less(np.abs(got - u0), step + 1e-9)
+    assert check_emulator(fit)["median"] < 0.01  # the rows nearly linear across the box

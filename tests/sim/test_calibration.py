@@ -80,7 +80,13 @@ def test_calibrate_command_reports_walks_constants_and_correlations(tmp_path):
         assert t["peak_published"] == max(p["published"] for p in t["points"])
     s = d["tables_summary"]["all"]
     assert s["points"] == sum(len(t["points"]) for t in d["tables"]) and s["tables"] == 10
-    assert d["fitted_rows"] == d["tables_summary"]["fit"]["points"] and d["design_points"] == 8
+    assert d["fitted_rows"] == d["tables_summary"]["fit"]["points"] and d["design_points"] == 14
+    # the posterior is the local stage's: 6 points walked around the best of the first 8
+    ident = d["identification"]
+    assert d["local_points"] == 6 and ident["emulator"] == "local" and ident["points"] >= 7
+    for name, (lo, hi) in ident["walked_box"].items():
+        glo, ghi = ident["grid_box"][name]
+        assert glo <= lo < hi <= ghi
     # the calibration set's walks: checks at the fit and the draws
     assert len(d["walks"]) >= 5 and {w["role"] for w in d["walks"]} == {"check"}
     for w in d["walks"]:
@@ -102,7 +108,8 @@ def test_calibrate_command_reports_walks_constants_and_correlations(tmp_path):
     assert files == {"calibration.json", "grid.csv", "calibration.png", "tables.png",
                      ".zmpgait-calibration"}  # the folder is the command's own
     rows = (tmp_path / "cal" / "grid.csv").read_text().splitlines()
-    assert len(rows) == 1 + 8 and rows[0].startswith("gain_scale,")
+    assert len(rows) == 1 + 14 and rows[0].startswith("gain_scale,")
+    assert [r.split(",")[4] for r in rows[1:]] == ["1"] * 8 + ["2"] * 6
     written = json.loads((tmp_path / "cal" / "calibration.json").read_text())
     assert {k: written[k] for k in d if k != "wall_s"} == {
         k: v for k, v in d.items() if k != "wall_s"}  # the file adds its provenance
@@ -121,6 +128,15 @@ def test_calibrate_command_reports_walks_constants_and_correlations(tmp_path):
                             str(tmp_path / "b")])
     assert r.exit_code == 2 and "are not this calibration's" in r.output
     assert "Traceback" not in r.output
+    # a grid walked in other stages is refused, saying how this calibration walks
+    lines = rows[:1] + [",".join(c[:4] + ["1"] + c[5:]) for c in
+                        (r.split(",") for r in rows[1:])]
+    other = tmp_path / "stages.csv"
+    other.write_text("\n".join(lines) + "\n")
+    r = runner.invoke(app, ["calibrate", "--quick", "--grid", str(other), "--out",
+                            str(tmp_path / "s")])
+    assert r.exit_code == 2 and "stages of 14 points" in r.output
+    assert "8 and a local stage of 6" in r.output and "Traceback" not in r.output
 
 
 def test_calibrate_rejects_a_bad_duration(tmp_path):
@@ -140,13 +156,14 @@ def test_the_recorded_identification_comes_back_from_its_grid():
     from zmpgait.experiments.identification import unit_cube
     from zmpgait.experiments.table_fit import identify_tables
 
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(stages=(16, 16, 8), local=0)  # how that grid was walked
     grid = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid.csv"
     points, stage, figures = read_grid(grid, cfg)
     assert points.shape == (40, 4) and figures.shape == (40, 259)
     assert stage.tolist() == [1] * 16 + [2] * 16 + [3] * 8
     fit = identify_tables(cfg.axes, cfg.rows, points, stage, figures,
-                          {c.name: c.hold for c in cfg.constants if not c.held}, cfg.refine)
+                          {c.name: c.hold for c in cfg.constants if not c.held}, cfg.refine,
+                          cfg.local_stage)
     step = 1 / (cfg.refine - 1)
     for got, want in ((fit.nominal, [0.462, 15.14, 0.821, 0.156]),
                       (fit.alternative[0].map, [2.25, 10.95, 0.949, 0.269])):

@@ -111,7 +111,7 @@ def calibrate(
     import dataclasses as dc
     import time
 
-    from zmpgait.experiments.calibrate import CalibrationConfig, write_calibration
+    from zmpgait.experiments.calibrate import CalibrationConfig, stages_text, write_calibration
     from zmpgait.experiments.calibrate import calibrate as run_calibration
     from zmpgait.experiments.calibrate_format import format_calibration
     from zmpgait.gait.tables import tables
@@ -123,15 +123,16 @@ def calibrate(
             cfg = CalibrationConfig(duration=duration)
             if quick:
                 cfg = dc.replace(cfg, tables=tuple(t for t in tables() if t.walk == "pg22"),
-                                 stages=(8,), duration=min(duration, 2.0), walk_duration=2.0,
+                                 stages=(8,), local=6, duration=min(duration, 2.0),
+                                 walk_duration=2.0,
                                  draws=2, refine=7)
             if quick or not check:
                 cfg = dc.replace(cfg, check=None)
             say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
             rows = cfg.rows
             typer.echo(f"calibrating on {len(rows.published)} rows of {len(rows.tables)} "
-                       f"fitted tables, {sum(cfg.stages)} design points in {len(cfg.stages)} "
-                       "stages ...", err=True)
+                       f"fitted tables, {sum(cfg.stage_sizes)} design points in stages "
+                       f"of {stages_text(cfg)} ...", err=True)
             t0 = time.perf_counter()
             cal = run_calibration(cfg, progress=say, grid_file=grid)
             files = write_calibration(cal, out)

@@ -42,6 +42,7 @@ from zmpgait.errors import ParameterError
 from zmpgait.evolution.check import CheckConfig, check_gait
 from zmpgait.experiments.identification import Axis
 from zmpgait.experiments.table_fit import (
+    LOCAL_POINTS,
     STAGES,
     Rows,
     TableFit,
@@ -94,8 +95,11 @@ class CalibrationConfig:
         duration: walking time per table row [s].
         walk_duration: walking time per walk of the calibration set [s].
         nthread: rollout threads (None: all cores).
-        stages: points walked per stage of the design
+        stages: points walked per emulator stage of the design
             (:data:`zmpgait.experiments.table_fit.STAGES`).
+        local: points walked in the local stage around the best point
+            (:data:`zmpgait.experiments.table_fit.LOCAL_POINTS`; 0: no local
+            stage, the posterior on the scattered emulator).
         refine: points per axis of the posterior's refined grid.
         draws: joint posterior draws (the held-out tables' predictions, the
             randomisation and the top-speed band).
@@ -109,6 +113,7 @@ class CalibrationConfig:
     walk_duration: float = 10.0
     nthread: int | None = None
     stages: tuple[int, ...] = STAGES
+    local: int = LOCAL_POINTS
     refine: int = 17
     draws: int = 16
     check: CheckConfig | None = field(default_factory=CheckConfig)
@@ -125,6 +130,16 @@ class CalibrationConfig:
     def rows(self) -> Rows:
         """The fitted rows."""
         return Rows.of([t for t in self.tables if t.role == "fit"])
+
+    @property
+    def local_stage(self) -> int | None:
+        """The local stage's number in ``grid.csv`` (None: none)."""
+        return len(self.stages) + 1 if self.local else None
+
+    @property
+    def stage_sizes(self) -> tuple[int, ...]:
+        """Points walked in each stage, the local one last."""
+        return (*self.stages, self.local) if self.local else tuple(self.stages)
 
     def values(self, point: NDArray) -> dict[str, float]:
         """A point of the axes as constant values, the held ones added."""
@@ -276,6 +291,7 @@ class Calibration:
             "plausibility": self.plausibility, "held_sensitivity": self.held_sensitivity,
             "fitted_tables": len(cfg.rows.tables), "fitted_rows": len(cfg.rows.published),
             "design_points": int(fit.points.shape[0]), "stages": list(cfg.stages),
+            "local_points": cfg.local, "identification": _identification(fit),
             "duration_s": cfg.duration, "walk_duration_s": cfg.walk_duration,
             "tolerance": TOLERANCE, "loo_tolerance": LOO_TOLERANCE}
 
@@ -293,6 +309,33 @@ def _alternative(fit: TableFit) -> dict[str, Any] | None:
                                    "high": _round(float(q[j, 1]), 4),
                                    "identified": bool(post.identified()[j])}
                           for j, a in enumerate(fit.axes)}}
+
+
+def _identification(fit: TableFit) -> dict[str, Any]:
+    """How the posterior was computed: on the local stage's linear fit (its
+    points, their RMS about it, the box of its refined grid) or on the
+    scattered emulator over the whole prior."""
+    from zmpgait.experiments.identification import from_unit_cube, unit_cube
+    from zmpgait.experiments.local_fit import LinearEmulator
+
+    emu = fit.emulator
+    if not isinstance(emu, LinearEmulator) or fit.box is None:
+        return {"emulator": "scattered", "what": "radial basis functions between every "
+                "walked point; the posterior over the whole prior"}
+    walked = from_unit_cube(fit.axes, np.vstack([emu.low, emu.high]))
+    grid = from_unit_cube(fit.axes, np.vstack(fit.box))
+    u = unit_cube(fit.axes, np.asarray(fit.nominal, float)[None])[0]
+    inside = bool(np.all((u >= emu.low - 1e-9) & (u <= emu.high + 1e-9)))
+    return {"emulator": "local", "points": len(emu.points),
+            "linear_rms": round(emu.rms, 4),
+            "walked_box": {a.name: [float(f"{walked[0, j]:.4g}"), float(f"{walked[1, j]:.4g}")]
+                           for j, a in enumerate(fit.axes)},
+            "grid_box": {a.name: [float(f"{grid[0, j]:.4g}"), float(f"{grid[1, j]:.4g}")]
+                         for j, a in enumerate(fit.axes)},
+            "fit_inside_walked_box": inside,
+            "what": "every row's log figure linear across the points walked in the local "
+                    "box (least squares); the posterior on a refined grid over that box "
+                    "widened by its half-width on each side"}
 
 
 def _round(v: float, nd: int = 1) -> float | None:
@@ -343,7 +386,20 @@ def read_grid(path: str | Path, cfg: CalibrationConfig) -> tuple[NDArray, NDArra
                 and np.all(x <= a.values[-1] * (1 + 1e-9))):
             raise ParameterError(f"grid file {path}: column {a.name} leaves its prior "
                                  f"{a.values[0]:g}-{a.values[-1]:g}")
-    return data[:, :n_axes], data[:, n_axes].astype(int), data[:, n_axes + 1:]
+    stage = data[:, n_axes]
+    sizes = tuple(int(np.sum(stage == k)) for k in range(1, len(cfg.stage_sizes) + 1))
+    if (not np.all(np.isin(stage, np.arange(1, len(cfg.stage_sizes) + 1)))
+            or sizes != cfg.stage_sizes):
+        got = "+".join(str(int(np.sum(stage == k))) for k in np.unique(stage))
+        raise ParameterError(f"grid file {path}: stages of {got} points; this calibration "
+                             f"walks {stages_text(cfg)}")
+    return data[:, :n_axes], stage.astype(int), data[:, n_axes + 1:]
+
+
+def stages_text(cfg: CalibrationConfig) -> str:
+    """``16+12 and a local stage of 12`` (the stages' sizes in words)."""
+    text = "+".join(str(n) for n in cfg.stages)
+    return text + (f" and a local stage of {cfg.local}" if cfg.local else " (no local stage)")
 
 
 def plausibility(cfg: CalibrationConfig, values: dict[str, float],
@@ -387,11 +443,12 @@ def calibrate(cfg: CalibrationConfig | None = None,
         points, stage, figures = run_design(
             cfg.axes, rows, lambda p: walk_rows(cfg.values(p), rows, cfg.duration,
                                                 cfg.nthread),
-            cfg.stages, say=say)
+            cfg.stages, say=say, local=cfg.local)
     else:
         points, stage, figures = read_grid(grid_file, cfg)
     holds = {c.name: c.hold for c in cfg.constants if not c.held}
-    fit = identify_tables(cfg.axes, rows, points, stage, figures, holds, cfg.refine)
+    fit = identify_tables(cfg.axes, rows, points, stage, figures, holds, cfg.refine,
+                          cfg.local_stage)
     draws = fit.joint.draws(cfg.draws)
     values_of = [cfg.values(p) for p in (fit.nominal, *draws)]
     at_fit_tables = simulate_tables(values_of[0], cfg.tables, cfg.duration, cfg.nthread)

@@ -58,10 +58,19 @@ def format_calibration(d: dict[str, Any]) -> str:
                f"{100 * em['tau']:.1f} %: a table worth {em['effective_rows_per_table']:.1f} "
                "independent rows (median); "
                f"{d['design_points']} design points in stages of "
-               f"{'+'.join(str(n) for n in d['stages'])}, {d['fitted_rows']} rows of "
+               f"{'+'.join(str(n) for n in d['stages'])}"
+               + (f" and a local stage of {d['local_points']}" if d.get("local_points") else "")
+               + f", {d['fitted_rows']} rows of "
                f"{d['fitted_tables']} fitted tables; emulator error at the fit "
                f"{_pct(d['emulator']['at_fit']['median'])} median, "
                f"{_pct(d['emulator']['at_fit']['p90'])} 90th percentile")
+    ident = d.get("identification") or {}
+    if ident.get("emulator") == "local":
+        out.append(f"posterior on the local stage's linear fit ({ident['points']} points, "
+                   f"{_pct(ident['linear_rms'])} RMS about it); the fit "
+                   + ("inside" if ident["fit_inside_walked_box"] else
+                      "OUTSIDE (an extrapolation: walk a box around it)")
+                   + " the walked box")
     fs = d.get("fastest_stable_mm_s")
     if d.get("plausibility", {}).get("skipped"):
         out.append("plausibility check skipped")

@@ -228,11 +228,20 @@ def posterior(emulator: Emulator | ScatteredEmulator, published: NDArray, errors
 
 
 def refined_points(axes: Sequence[Axis], refine: int,
-                   fixed: dict[int, float] | None = None) -> NDArray:
-    """``(refine ** n, n_axes)`` points of the refined grid (a fixed axis: its one value)."""
+                   fixed: dict[int, float] | None = None,
+                   box: tuple[NDArray, NDArray] | None = None) -> NDArray:
+    """``(refine ** n, n_axes)`` points of the refined grid (a fixed axis: its one
+    value), over the whole prior or over ``box`` (low, high in the unit cube)."""
     fixed = fixed or {}
-    mesh = np.meshgrid(*(np.array([fixed[j]]) if j in fixed else a.refined(refine)
-                         for j, a in enumerate(axes)), indexing="ij")
+    if box is None:
+        values = [a.refined(refine) for a in axes]
+    else:
+        lo, hi = (np.asarray(b, float) for b in box)
+        u = np.column_stack([np.linspace(lo[j], hi[j], refine) for j in range(len(axes))])
+        grid = from_unit_cube(axes, u)
+        values = [grid[:, j] for j in range(len(axes))]
+    mesh = np.meshgrid(*(np.array([fixed[j]]) if j in fixed else values[j]
+                         for j in range(len(axes))), indexing="ij")
     return np.column_stack([m.ravel() for m in mesh])
 
 
@@ -404,11 +413,13 @@ def table_posterior(emulator: Emulator | ScatteredEmulator, published: NDArray,
                     fixed: dict[int, float] | None = None,
                     errors: TableErrors | None = None,
                     log_figures: NDArray | None = None,
-                    ar: bool = True) -> tuple[Posterior, TableErrors]:
+                    ar: bool = True,
+                    box: tuple[NDArray, NDArray] | None = None) -> tuple[Posterior, TableErrors]:
     """The joint posterior of the constants under :class:`TableErrors`.
 
     Args:
-        emulator: the emulated log figures of the rows.
+        emulator: the emulated log figures of the rows (anything with ``axes`` and
+            ``log_figures``: also :class:`~zmpgait.experiments.local_fit.LinearEmulator`).
         published: ``(n_rows,)`` the published figures.
         groups: one index array per table used, its rows in the order of their
             commands' size (a table left out: not in ``groups``).
@@ -420,13 +431,16 @@ def table_posterior(emulator: Emulator | ScatteredEmulator, published: NDArray,
             fixed)``, where already computed.
         ar: estimate the AR(1) correlation (False: rows independent beside
             their table's offset).
+        box: the refined grid over this box of the unit cube (low, high)
+            rather than the whole prior: where a local emulator holds (the
+            prior is flat, so the posterior is the likelihood there).
 
     Returns:
         (the posterior, its ``model_error`` the AR(1) part's ``sigma``; the
         error model used).
     """
     axes = emulator.axes
-    points = refined_points(axes, refine, fixed)
+    points = refined_points(axes, refine, fixed, box)
     logf = emulator.log_figures(points) if log_figures is None else log_figures
     r = logf - np.log(np.asarray(published, float))
     if errors is None:

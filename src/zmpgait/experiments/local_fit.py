@@ -19,12 +19,19 @@ least squares):
 3. each constant's 90 % interval is ``u +- 1.645 sd`` mapped back to its
    unit; the fit says whether its optimum lies inside the walked box (outside:
    an extrapolation; walk a box around it) and how linear the rows were.
+
+:class:`LinearEmulator` is step 1 as an emulator: ``zmpgait calibrate``'s last
+stage walks such a box around the best point of its earlier stages and takes
+its posterior on the refined grid of a box around it
+(:func:`zmpgait.experiments.table_fit.identify_tables`), which is the same
+likelihood as :func:`local_fit` without its Gaussian approximation.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,7 +44,9 @@ from zmpgait.experiments.identification import (
     from_unit_cube,
     unit_cube,
 )
-from zmpgait.experiments.table_fit import Rows
+
+if TYPE_CHECKING:
+    from zmpgait.experiments.table_fit import Rows
 
 Z90 = 1.6448536269514722
 """The standard normal's 95 % quantile: a central 90 % interval is +- Z90 sd."""
@@ -83,6 +92,69 @@ class LocalFit:
                 "nll": self.nll, "inside_box": self.inside, "linear_rms": self.linear_rms}
 
 
+class LinearEmulator:
+    """Each row's log figure linear in the unit cube of the constants' scales,
+    fitted by least squares to the points walked in a small box (a fall counts
+    as :data:`~zmpgait.experiments.identification.FLOOR_MM_S`).
+
+    Args:
+        axes: the axes (their ``values`` give each prior's range).
+        points: ``(n_points, n_axes)`` the walked constants.
+        figures: ``(n_points, n_rows)`` their simulated figures.
+        centre: the unit-cube point the fit is expanded about (default: the
+            middle of the walked points' box).
+
+    Raises:
+        ValueError: fewer points than the fit's coefficients (``n_axes + 2``),
+            or figures of another shape.
+    """
+
+    def __init__(self, axes: Sequence[Axis], points: NDArray, figures: NDArray,
+                 centre: NDArray | None = None) -> None:
+        self.axes = tuple(axes)
+        self.points = np.atleast_2d(np.asarray(points, float))
+        f = np.asarray(figures, float)
+        if f.ndim != 2 or f.shape[0] != self.points.shape[0]:
+            raise ValueError(f"figures have shape {f.shape}; the design has "
+                             f"{self.points.shape[0]} points")
+        if len(self.points) < len(self.axes) + 2:
+            raise ValueError(f"{len(self.points)} points; a local fit of {len(self.axes)} "
+                             f"constants needs at least {len(self.axes) + 2}")
+        self.log_walked = np.log(np.where(np.isfinite(f) & (f > 0), f, FLOOR_MM_S))
+        u = unit_cube(self.axes, self.points)
+        self.low, self.high = u.min(axis=0), u.max(axis=0)
+        self.centre = (0.5 * (self.low + self.high) if centre is None
+                       else np.asarray(centre, float))
+        x = np.column_stack([np.ones(len(u)), u - self.centre])
+        coef, *_ = np.linalg.lstsq(x, self.log_walked, rcond=None)
+        self.value, self.jacobian = coef[0], coef[1:].T
+        self.rms = float(np.sqrt(np.mean((x @ coef - self.log_walked) ** 2)))
+
+    def log_figures(self, points: NDArray) -> NDArray:
+        """``(N, n_rows)`` log figures at ``(N, n_axes)`` constant values."""
+        u = unit_cube(self.axes, np.atleast_2d(np.asarray(points, float)))
+        return self.value + (u - self.centre) @ self.jacobian.T
+
+    def cross_validation(self) -> NDArray:
+        """``(n_points, n_rows)`` each walked point's log figures predicted by the
+        fit to the other points, minus the walked ones."""
+        u = unit_cube(self.axes, self.points)
+        x = np.column_stack([np.ones(len(u)), u - self.centre])
+        out = np.empty_like(self.log_walked)
+        for i in range(len(u)):
+            keep = np.arange(len(u)) != i
+            coef, *_ = np.linalg.lstsq(x[keep], self.log_walked[keep], rcond=None)
+            out[i] = x[i] @ coef - self.log_walked[i]
+        return out
+
+    def box(self, widen: float = 1.0) -> tuple[NDArray, NDArray]:
+        """The walked box widened by ``widen`` times its own half-width on each
+        side, clipped to the prior: where the posterior is evaluated."""
+        half = 0.5 * (self.high - self.low)
+        return (np.clip(self.low - widen * half, 0.0, 1.0),
+                np.clip(self.high + widen * half, 0.0, 1.0))
+
+
 def _covariance(groups: Sequence[NDArray], n: int, errors: TableErrors) -> NDArray:
     c = np.zeros((n, n))
     for ix in groups:
@@ -101,17 +173,8 @@ def local_fit(axes: Sequence[Axis], rows: Rows, points: NDArray, figures: NDArra
     """
     axes = tuple(axes)
     p = np.atleast_2d(np.asarray(points, float))
-    if len(p) < len(axes) + 2:
-        raise ValueError(f"{len(p)} points; a local fit of {len(axes)} constants needs at "
-                         f"least {len(axes) + 2}")
-    f = np.asarray(figures, float)
-    u = unit_cube(axes, p)
-    centre = u[0]
-    logf = np.log(np.where(np.isfinite(f) & (f > 0), f, FLOOR_MM_S))
-    x = np.column_stack([np.ones(len(u)), u - centre])
-    coef, *_ = np.linalg.lstsq(x, logf, rcond=None)
-    rms = float(np.sqrt(np.mean((x @ coef - logf) ** 2)))
-    a, jac = coef[0], coef[1:].T
+    emu = LinearEmulator(axes, p, figures, centre=unit_cube(axes, p[:1])[0])
+    centre, a, jac, rms = emu.centre, emu.value, emu.jacobian, emu.rms
     y = np.log(rows.published)
     groups = rows.groups()
     du = np.zeros(len(axes))
@@ -131,7 +194,7 @@ def local_fit(axes: Sequence[Axis], rows: Rows, points: NDArray, figures: NDArra
     r = a + jac @ du - y
     c = _covariance(groups, len(y), errors)
     nll = 0.5 * float(r @ np.linalg.solve(c, r) + np.linalg.slogdet(c)[1])
-    lo_box, hi_box = u.min(axis=0), u.max(axis=0)
+    lo_box, hi_box = emu.low, emu.high
     return LocalFit(axes, from_unit_cube(axes, opt[None])[0],
                     from_unit_cube(axes, (opt - Z90 * sd)[None])[0],
                     from_unit_cube(axes, (opt + Z90 * sd)[None])[0], 2 * Z90 * sd,

@@ -17,13 +17,21 @@ hours. Instead:
    scattered points can miss the likelihood's mode that a walked point has
    found); a new Sobol design walks it, and the emulator is refitted on every
    point walked so far;
-4. **posterior**: the final emulator on a refined grid, under an error model
+4. **local stage**: the box of half-width :data:`LOCAL_HALF` around the best
+   point walked so far, walked by a Sobol design of :data:`LOCAL_POINTS`
+   points; every row's log figure is then fitted linear across the points
+   walked in that box (:class:`~zmpgait.experiments.local_fit.LinearEmulator`),
+   which takes the emulator's place: near one point the rows need no
+   interpolation between scattered points, whose error (a few per cent) is as
+   large as the likelihood's differences;
+5. **posterior**: the final emulator on a refined grid (with a local stage:
+   over the walked box widened by its half-width on each side), under an error model
    of tables (:class:`zmpgait.experiments.identification.TableErrors`): a
    row's log error is its table's common offset (the robot, the day, the
    carpet, this project's reading of the walk) plus an AR(1) series along the
    table's commands (the model's misfit is smooth in the stride); their sizes
    and the correlation are estimated by maximum likelihood at the best fit;
-5. **leave one table out**: each fitted table predicted by the posterior of
+6. **leave one table out**: each fitted table predicted by the posterior of
    the other tables (the emulator's figures there, its posterior geometric
    mean).
 
@@ -54,11 +62,19 @@ from zmpgait.experiments.identification import (
     table_posterior,
     unit_cube,
 )
+from zmpgait.experiments.local_fit import LinearEmulator
 from zmpgait.experiments.table_walks import TableResult, builder_of, simulate_tables
 from zmpgait.gait.tables import Table, tables
 
-STAGES = (16, 16, 8)
-"""Points walked in each stage of the design: the prior, then twice the posterior's box."""
+STAGES = (16, 12)
+"""Points walked in each emulator stage of the design: the prior, then the posterior's box."""
+LOCAL_POINTS = 12
+"""Points walked in the local stage, around the best point walked before it."""
+LOCAL_HALF = 0.08
+"""The local box's half-width in the unit cube of the priors: small enough that
+every row's log figure is nearly linear across it (1-2 % RMS about a plane,
+against rows that change by several times that across it), large enough that
+its slopes stand above the walks' own noise."""
 MASS = 0.98
 """The posterior mass whose box a later stage walks."""
 MARGIN = 0.1
@@ -127,7 +143,8 @@ class TableFit:
         points: ``(n_points, n_axes)`` every walked point, in walking order.
         stage: ``(n_points,)`` the stage each point was walked in.
         figures: ``(n_points, n_rows)`` the fitted rows there.
-        emulator: the emulator on all points.
+        emulator: the emulator on all points (with a local stage: the linear
+            fit across the points walked in its box).
         joint: the joint posterior.
         conditional: the posterior with the unidentified constants held
             (``joint`` where none is).
@@ -139,13 +156,14 @@ class TableFit:
         alternative: the joint posterior and its error model with the rows
             independent beside their table's offset (no AR(1) part): how much
             the identification rests on the error model.
+        box: the unit-cube box of the refined grid (None: the whole prior).
     """
 
     axes: tuple[Axis, ...]
     points: NDArray
     stage: NDArray
     figures: NDArray
-    emulator: ScatteredEmulator
+    emulator: ScatteredEmulator | LinearEmulator
     joint: Posterior
     conditional: Posterior
     held: dict[int, float]
@@ -154,6 +172,7 @@ class TableFit:
     errors: TableErrors
     conditional_errors: TableErrors
     alternative: tuple[Posterior, TableErrors] | None = None
+    box: tuple[NDArray, NDArray] | None = None
 
 
 def walked_best(rows: Rows, figures: NDArray, errors: TableErrors) -> int:
@@ -168,75 +187,110 @@ def walked_best(rows: Rows, figures: NDArray, errors: TableErrors) -> int:
 
 def run_design(axes: Sequence[Axis], rows: Rows, walk: Callable[[NDArray], NDArray],
                stages: Sequence[int] = STAGES, refine: int = 13,
-               say: Callable[[str], None] = lambda _m: None
-               ) -> tuple[NDArray, NDArray, NDArray]:
+               say: Callable[[str], None] = lambda _m: None,
+               local: int = LOCAL_POINTS) -> tuple[NDArray, NDArray, NDArray]:
     """(points, stage of each, figures): the coarse-to-fine design (module doc),
-    ``walk(point)`` giving every row's figure at a point."""
+    ``walk(point)`` giving every row's figure at a point; ``local`` points in
+    the local stage (stage ``len(stages) + 1``; 0: none)."""
     points: list[NDArray] = []
     stage_of: list[int] = []
     figures: list[NDArray] = []
-    for s, n in enumerate(stages):
+    total = sum(stages) + local
+    plan = [*stages, local] if local else list(stages)
+    for s, n in enumerate(plan):
         if s == 0:
             new = design(axes, n, seed=0)
         else:
             emu = ScatteredEmulator(axes, np.array(points), np.array(figures))
             post, errors = table_posterior(emu, rows.published, rows.groups(), refine)
-            lo, hi = credible_box(post, MASS, MARGIN)
             best = unit_cube(axes, np.array(points)[[walked_best(rows, np.array(figures),
                                                                  errors)]])[0]
-            lo, hi = np.clip(np.minimum(lo, best - MARGIN), 0, 1), np.clip(
-                np.maximum(hi, best + MARGIN), 0, 1)
+            if s == len(stages):  # the local stage
+                lo, hi = np.clip(best - LOCAL_HALF, 0, 1), np.clip(best + LOCAL_HALF, 0, 1)
+                what = "the box around the best point walked"
+            else:
+                lo, hi = credible_box(post, MASS, MARGIN)
+                lo, hi = np.clip(np.minimum(lo, best - MARGIN), 0, 1), np.clip(
+                    np.maximum(hi, best + MARGIN), 0, 1)
+                what = "the posterior's box"
             new = design(axes, n, lo, hi, seed=s)
             box = from_unit_cube(axes, np.vstack([lo, hi]))
-            say(f"stage {s + 1}: the posterior's box " + ", ".join(
+            say(f"stage {s + 1}: {what} " + ", ".join(
                 f"{a.name} {box[0, j]:.3g}-{box[1, j]:.3g}" for j, a in enumerate(axes)))
         for p in new:
             figures.append(walk(p))
             points.append(p)
             stage_of.append(s + 1)
-            say(f"design {len(points)}/{sum(stages)} (stage {s + 1}): "
+            say(f"design {len(points)}/{total} (stage {s + 1}): "
                 + " ".join(f"{a.name}={v:.3g}" for a, v in zip(axes, p, strict=True)))
     return np.array(points), np.array(stage_of), np.array(figures)
 
 
+def local_points(axes: Sequence[Axis], points: NDArray, stage: NDArray,
+                 local_stage: int) -> NDArray[np.bool_]:
+    """Which walked points the local emulator is fitted to: the local stage's
+    and every earlier point inside its box (the best point it is centred on
+    among them)."""
+    u = unit_cube(axes, np.asarray(points, float))
+    mine = np.asarray(stage) == local_stage
+    if not mine.any():
+        return mine
+    lo, hi = u[mine].min(axis=0), u[mine].max(axis=0)
+    inside = np.all((u >= lo - LOCAL_HALF / 4) & (u <= hi + LOCAL_HALF / 4), axis=1)
+    return mine | inside
+
+
 def identify_tables(axes: Sequence[Axis], rows: Rows, points: NDArray, stage: NDArray,
                     figures: NDArray, holds: Mapping[str, float | None],
-                    refine: int = 17) -> TableFit:
+                    refine: int = 17, local_stage: int | None = None) -> TableFit:
     """The posterior of the walked design (module doc); the constants the data
     do not identify held at their argued values (``holds``: name -> value or
     None) and the others' conditional posterior; leave one table out (the
-    conditional posterior's error model kept)."""
+    conditional posterior's error model kept). ``local_stage``: the stage
+    walked around the best point (its linear emulator and box take the
+    scattered emulator's place; None: no local stage)."""
     axes = tuple(axes)
-    emu = ScatteredEmulator(axes, points, figures)
+    box = None
+    if local_stage is not None:
+        use = local_points(axes, points, stage, local_stage)
+        emu: ScatteredEmulator | LinearEmulator = LinearEmulator(
+            axes, np.asarray(points)[use], np.asarray(figures)[use])
+        box = emu.box()
+    else:
+        emu = ScatteredEmulator(axes, points, figures)
     groups = rows.groups()
-    joint, errors = table_posterior(emu, rows.published, groups, refine)
+    joint, errors = table_posterior(emu, rows.published, groups, refine, box=box)
     ident = joint.identified()
     held = {j: float(holds[a.name]) for j, a in enumerate(axes)
             if not ident[j] and holds.get(a.name) is not None}
     if len(held) == len(axes):
         held.pop(max(held))  # nothing would be left to fit
-    cond, cond_errors = (table_posterior(emu, rows.published, groups, refine, fixed=held)
-                         if held else (joint, errors))
+    cond, cond_errors = (table_posterior(emu, rows.published, groups, refine, fixed=held,
+                                         box=box) if held else (joint, errors))
     loo = np.empty(len(rows.published))
     for i in range(len(rows.tables)):
         p, _ = table_posterior(emu, rows.published, rows.groups(leave_out=i), refine,
-                               fixed=held, errors=cond_errors, log_figures=cond.log_figures)
+                               fixed=held, errors=cond_errors, log_figures=cond.log_figures,
+                               box=box)
         out = rows.table_of == i
         loo[out] = p.predict()[out]
     alternative = table_posterior(emu, rows.published, groups, refine, ar=False,
-                                  log_figures=joint.log_figures)
+                                  log_figures=joint.log_figures, box=box)
     return TableFit(axes, np.asarray(points, float), np.asarray(stage, int),
                     np.asarray(figures, float), emu, joint, cond, held, cond.map.copy(), loo,
-                    errors, cond_errors, alternative)
+                    errors, cond_errors, alternative, box)
 
 
 def check_emulator(fit: TableFit) -> dict[str, float]:
     """How far the emulator is from the walked figures: each walked point of the
-    last stage predicted from all the others (median and 90th percentile of
-    the absolute relative error over rows and points)."""
+    last stage (a local emulator: of its box) predicted from all the others
+    (median and 90th percentile of the absolute relative error over rows and
+    points)."""
     cv = np.abs(np.expm1(fit.emulator.cross_validation()))
-    last = fit.stage == fit.stage.max()
-    err = cv[last].ravel()
+    if isinstance(fit.emulator, LinearEmulator):
+        err = cv.ravel()  # the local emulator's points are all of its own box
+    else:
+        err = cv[fit.stage == fit.stage.max()].ravel()
     err = err[np.isfinite(err)]
     if not err.size:
         return {"median": math.nan, "p90": math.nan}
