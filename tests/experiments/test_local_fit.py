@@ -70,19 +70,25 @@ def test_too_few_points_are_refused():
         local_fit(AXES, ROWS, pts, _linear_walk()(pts))
 
 
-def test_the_recorded_local_design_gives_back_its_result():
+@pytest.mark.parametrize("name, results", [
+    ("calibration-grid-local.csv", ((True, [0.801, 7.67, 0.852, 0.244], True),
+                                    (False, [0.931, 7.37, 0.630, 0.160], False))),
+    ("calibration-grid-local3.csv", ((True, [0.766, 7.14, 0.764, 0.227], True),
+                                     (False, [0.836, 7.11, 0.706, 0.160], True))),
+])
+def test_the_recorded_local_designs_give_back_their_results(name, results):
     """docs/calibration-grid-local.csv (25 points walked around the widened
-    design's best point, 2026-12-25) identifies what docs/calibration.md
-    records, under both error models."""
+    design's best point, 2026-12-25) and docs/calibration-grid-local3.csv (the
+    third box, between the second box's two optima) identify what
+    docs/calibration.md records, under both error models."""
     import csv
 
-    path = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid-local.csv"
+    path = Path(__file__).resolve().parents[2] / "docs" / name
     with path.open() as f:
         data = np.array([[float(x) for x in row] for row in list(csv.reader(f))[1:]])
     pts, figs = data[:, :4], data[:, 5:]
     assert pts.shape == (25, 4) and figs.shape == (25, 259)
-    for ar, want, inside in ((True, [0.801, 7.67, 0.852, 0.244], True),
-                             (False, [0.931, 7.37, 0.630, 0.160], False)):
+    for ar, want, inside in results:
         fit = local_fit(AXES, ROWS, pts, figs, ar=ar)
         np.testing.assert_allclose(fit.value, want, rtol=0.01)
         assert fit.inside is inside

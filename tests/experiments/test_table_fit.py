@@ -20,9 +20,11 @@ from zmpgait.experiments.table_fit import (
     run_design,
     tables_report,
 )
-from zmpgait.sim.calibration import identified_constants
+from zmpgait.sim.calibration import EARLIER_NO_LOAD_PRIOR, identified_constants
 
-AXES = tuple(Axis(c.name, c.grid, c.log) for c in identified_constants())
+# the priors these synthetic models were written for (the no-load speed's earlier 3-40 rad/s)
+AXES = tuple(Axis(c.name, EARLIER_NO_LOAD_PRIOR if c.name == "no_load_speed" else c.grid, c.log)
+             for c in identified_constants())
 # gain, no-load speed, stall torque, casing: on nodes of a 15-point refined grid
 TRUTH = from_unit_cube(AXES, np.array([[9, 4, 5, 2]]) / 14)[0]
 

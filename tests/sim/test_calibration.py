@@ -150,13 +150,17 @@ def test_the_recorded_identification_comes_back_from_its_grid():
     identifies the constants docs/calibration.md records: each within one step of
     the refined grid (the posterior's maximum is a grid node; another machine's
     arithmetic may tip a near tie), the error model within 1 %."""
+    import dataclasses
     from pathlib import Path
 
     from zmpgait.experiments.calibrate import CalibrationConfig, read_grid
     from zmpgait.experiments.identification import unit_cube
     from zmpgait.experiments.table_fit import identify_tables
+    from zmpgait.sim.calibration import EARLIER_NO_LOAD_PRIOR
 
-    cfg = CalibrationConfig(stages=(16, 16, 8), local=0)  # how that grid was walked
+    constants = tuple(dataclasses.replace(c, grid=EARLIER_NO_LOAD_PRIOR)
+                      if c.name == "no_load_speed" else c for c in CONSTANTS)
+    cfg = CalibrationConfig(constants=constants, stages=(16, 16, 8), local=0)  # as walked
     grid = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid.csv"
     points, stage, figures = read_grid(grid, cfg)
     assert points.shape == (40, 4) and figures.shape == (40, 259)

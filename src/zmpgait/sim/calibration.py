@@ -84,6 +84,14 @@ def _world(field_name: str) -> Callable:
     return apply
 
 
+NO_LOAD_PRIOR = (3.0, 4.81, 7.75, 12.4, 20.0)
+"""The no-load speed's grid [rad/s], even in log scale: 3-20 rad/s (its basis
+below). The identifications recorded before 2026-12-25's last ones walked
+3-40 rad/s (:data:`EARLIER_NO_LOAD_PRIOR`)."""
+EARLIER_NO_LOAD_PRIOR = (3.0, 5.5, 10.0, 20.0, 40.0)
+"""The no-load speed's earlier grid, of the recorded grids docs/calibration-grid.csv
+and docs/calibration-grid-walked.csv."""
+
 CONSTANTS: tuple[Constant, ...] = (
     Constant("gain_scale", "1/rad per OPEN-R P unit", (0.3, 0.54, 0.95, 1.7, 3.0), True,
              "PWM duty per radian of error per unit of Sony's P gain: not published; the "
@@ -92,10 +100,15 @@ CONSTANTS: tuple[Constant, ...] = (
              "full PWM duty at 1/(g P) = 11 degrees of J1 error: a servo that follows the "
              "published walks' loci within a few degrees without saturating on every "
              "frame; the value of the earlier fit to three walks"),
-    Constant("no_load_speed", "rad/s", (3.0, 5.5, 10.0, 20.0, 40.0), True,
+    Constant("no_load_speed", "rad/s", NO_LOAD_PRIOR, True,
              "joint speed at full duty and no load: not published; the prior runs from "
              "below Sony's recommended maximum joint speeds (4.87 rad/s J1, 5.28 rad/s "
-             "J2 and J3: Tekkotsu ERS7Info.h MaxOutputSpeed) to eight times them",
+             "J2 and J3: Tekkotsu ERS7Info.h MaxOutputSpeed) to four times them, 2.4 "
+             "times the fastest no-load speed of a comparable robot's geared joints (NAO: "
+             "4.2-8.2 rad/s, Aldebaran's motor table, whose nominal speeds are 0.74-0.79 "
+             "of the no-load ones); the earlier prior's upper end, 40 rad/s, held a second "
+             "mode of the likelihood (docs/calibration.md) that no small geared servo "
+             "reaches",
              _servo("no_load_speed"), 25.0,
              "just above the fastest joint speed the published paw walks command (the "
              "Normal walk's J3: 19.5 rad/s), which the robot followed: a motor slower than "
