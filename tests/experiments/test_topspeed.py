@@ -59,11 +59,13 @@ def test_recorded_bands_are_the_robots_defaults():
         assert current_value(b.name, robot, world) == b.low
         others = [c.name for c in CONSTANTS if c.name != b.name]
         assert all(current_value(o, robot, world) == current_value(o) for o in others)
-    # the recorded joint draws hold every identified constant, inside its prior
+    # the recorded joint draws hold every identified constant, inside the prior
+    # they were drawn under (the six-walk identification's)
     for d in recorded_draws():
         assert set(d) == {c.name for c in CONSTANTS if not c.held}
         for name, v in d.items():
-            assert min(constant(name).grid) <= v <= max(constant(name).grid)
+            lo, hi = SIX_WALK_PRIORS[name]
+            assert lo <= v <= hi
 
 
 def _calibration_json(path, **change):

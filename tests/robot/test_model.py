@@ -43,7 +43,7 @@ def test_each_joint_type_gets_its_own_no_load_speed(robot):
             np.testing.assert_allclose(d[2] / d[0], 1 / ratio[2], rtol=1e-9)
     m = build_model(r)
     np.testing.assert_allclose(m.dof_damping[m.jnt_dofadr[m.joint("lf_j3").id]],
-                               s.stall_torque / (s.no_load_speed * 2.5), rtol=1e-12)
+                               s.stall_torque / (s.no_load_speed * 2.5), rtol=1e-11)  # 12 digits
     for bad in ((1.0, 0.0, 1.0), (1.0, float("nan"), 1.0), (1.0, 1.0)):
         with pytest.raises(ParameterError, match=r"servo\.speed_ratio"):
             dataclasses.replace(robot.servo, speed_ratio=bad)
@@ -64,9 +64,10 @@ def test_constants_match_compiled_model(robot):
         for j, name in enumerate(JOINTS):
             jid = m.joint(f"{leg}_{name}").id
             np.testing.assert_allclose(m.jnt_range[jid], geom.limits.as_tuple()[j])
-            # back-EMF damping = stall torque / no-load speed (the DC motor's line)
+            # back-EMF damping = stall torque / no-load speed (the DC motor's line),
+            # written to the MJCF with 12 significant digits
             np.testing.assert_allclose(m.dof_damping[m.jnt_dofadr[jid]],
-                                       s.stall_torque / s.no_load_speed, rtol=1e-12)
+                                       s.stall_torque / s.no_load_speed, rtol=1e-11)
             assert m.dof_armature[m.jnt_dofadr[jid]] == s.armature
             a = m.actuator(f"{leg}_{name}")
             # kp = stall torque x gain scale x Sony's P; kv = the same with D T_s

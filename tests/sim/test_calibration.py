@@ -178,6 +178,61 @@ def test_the_recorded_identification_comes_back_from_its_grid():
     assert fit.errors.rho == pytest.approx(0.933, rel=0.01)
 
 
+def test_the_staged_design_comes_back_from_its_grid():
+    """docs/calibration-grid-staged.csv (`zmpgait calibrate` from scratch with its
+    local stage, 2026-12-25: 16 + 12 points, then 12 around the best) identifies
+    what docs/calibration.md records for it: the ridge's fast end, inside the
+    local stage's box, each constant within one step of the refined grid."""
+    from pathlib import Path
+
+    from zmpgait.experiments.calibrate import CalibrationConfig, read_grid
+    from zmpgait.experiments.identification import unit_cube
+    from zmpgait.experiments.table_fit import identify_tables
+
+    cfg = CalibrationConfig()
+    grid = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid-staged.csv"
+    points, stage, figures = read_grid(grid, cfg)
+    assert stage.tolist() == [1] * 16 + [2] * 12 + [3] * 12
+    fit = identify_tables(cfg.axes, cfg.rows, points, stage, figures,
+                          {c.name: c.hold for c in cfg.constants if not c.held}, cfg.refine,
+                          cfg.local_stage)
+    step = (fit.box[1] - fit.box[0]) / (cfg.refine - 1)
+    u = unit_cube(cfg.axes, np.array([fit.nominal, [0.3676, 18.91, 1.172, 0.323]]))
+    np.testing.assert_array_less(np.abs(u[0] - u[1]), step + 0.01)
+    assert fit.joint.identified().all()
+    assert fit.errors.rho == pytest.approx(0.929, abs=0.01)
+
+
+def test_the_slow_end_comes_back_from_the_third_local_box():
+    """SLOW_END is the identification of docs/calibration-grid-local3.csv with
+    its points as the local stage: the same values and 90 % intervals to the
+    recorded digits, every constant identified; under independent rows the
+    same no-load speed (docs/calibration.md)."""
+    import csv
+    from pathlib import Path
+
+    from zmpgait.experiments.calibrate import CalibrationConfig
+    from zmpgait.experiments.table_fit import identify_tables
+    from zmpgait.sim.calibration import SLOW_END
+
+    cfg = CalibrationConfig()
+    path = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid-local3.csv"
+    with path.open() as f:
+        data = np.array([[float(x) for x in r] for r in list(csv.reader(f))[1:]])
+    fit = identify_tables(cfg.axes, cfg.rows, data[:, :4], data[:, 4].astype(int),
+                          data[:, 5:], {c.name: c.hold for c in cfg.constants if not c.held},
+                          cfg.refine, local_stage=6)
+    q = fit.joint.quantiles((0.05, 0.95))
+    bands = {b.name: b for b in SLOW_END}
+    for j, a in enumerate(cfg.axes):
+        b = bands[a.name]
+        assert b.value == pytest.approx(fit.nominal[j], rel=2e-3)
+        assert (b.low, b.high) == pytest.approx(tuple(q[j]), rel=2e-3)
+    assert fit.joint.identified().all() and not fit.held
+    alt, _ = fit.alternative
+    assert alt.map[1] == pytest.approx(bands["no_load_speed"].value, rel=0.05)
+
+
 def test_walk_over_the_draws_is_the_walk_on_each_draws_robot():
     """walk --draws: one trial per posterior draw; a draw of the model's own
     constants walks exactly as the plain walk; the range spans the draws."""

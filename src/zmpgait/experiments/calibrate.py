@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from zmpgait.errors import ParameterError
 from zmpgait.evolution.check import CheckConfig, check_gait
+from zmpgait.experiments.calibrate_record import alternative, identification, round_or_none
 from zmpgait.experiments.identification import Axis
 from zmpgait.experiments.table_fit import (
     LOCAL_POINTS,
@@ -217,14 +218,14 @@ class Calibration:
             row: dict[str, Any] = {
                 "name": w.name, "role": "check", "quantity": w.quantity, "unit": w.unit,
                 "published": round(w.published, 1), "published_error": round(w.error, 4),
-                "simulated": _round(sim), "loo": _round(loo),
-                "error": _round(sim / w.published - 1, 3),
-                "loo_error": _round(loo / w.published - 1, 3),
-                "steered_mm_s": _round(float(self.steered[k])),
+                "simulated": round_or_none(sim), "loo": round_or_none(loo),
+                "error": round_or_none(sim / w.published - 1, 3),
+                "loo_error": round_or_none(loo / w.published - 1, 3),
+                "steered_mm_s": round_or_none(float(self.steered[k])),
                 "within_15pct": bool(abs(sim / w.published - 1) <= TOLERANCE),
                 "loo_within_20pct": bool(abs(loo / w.published - 1) <= LOO_TOLERANCE),
-                "draws_range": ([_round(float(np.quantile(d, 0.05))),
-                                 _round(float(np.quantile(d, 0.95)))] if d.size else None),
+                "draws_range": ([round_or_none(float(np.quantile(d, 0.05))),
+                                 round_or_none(float(np.quantile(d, 0.95)))] if d.size else None),
                 "draws_fell": int(np.sum(~np.isfinite(self.at_draws[:, k]))),
                 "source": w.source, "note": w.note, "assumed": list(w.assumed)}
             tag = "mm_s" if w.unit == "mm/s" else "deg_s"
@@ -241,16 +242,16 @@ class Calibration:
             lo_open, hi_open = prior_ends(a.name, float(q[j, 0]), float(q[j, 2]))
             held = j in fit.held
             constants[a.name] = {
-                "value": _round(float(fit.nominal[j]), 4),
-                "median": _round(float(q[j, 1]), 4),
-                "low": _round(float(q[j, 0]), 4), "high": _round(float(q[j, 2]), 4),
+                "value": round_or_none(float(fit.nominal[j]), 4),
+                "median": round_or_none(float(q[j, 1]), 4),
+                "low": round_or_none(float(q[j, 0]), 4), "high": round_or_none(float(q[j, 2]), 4),
                 "unit": c.unit, "identified": bool(ident[j]), "held": held,
                 "how": ("held at its argued value: the data do not identify it" if held
                         else "identified: the posterior's maximum" if ident[j] else
                         "fitted given the held constants: the conditional posterior's "
                         "maximum"),
-                "conditional_low": None if held else _round(float(qc[j, 0]), 4),
-                "conditional_high": None if held else _round(float(qc[j, 1]), 4),
+                "conditional_low": None if held else round_or_none(float(qc[j, 0]), 4),
+                "conditional_high": None if held else round_or_none(float(qc[j, 1]), 4),
                 "low_open": lo_open, "high_open": hi_open,
                 "prior": [a.values[0], a.values[-1]], "scale": "log" if a.log else "linear",
                 "basis": c.basis, "hold_basis": c.hold_basis if held else ""}
@@ -281,8 +282,8 @@ class Calibration:
                 "what": "log(published) = log(simulated) + b + e: b one offset per table "
                         "(sd tau), e an AR(1) series along its commands (sd sigma, lag-one "
                         "correlation rho), estimated by maximum likelihood at the best fit"},
-            "error_model_sensitivity": _alternative(fit),
-            "emulator": {**{k: _round(v, 4) for k, v in check_emulator(fit).items()},
+            "error_model_sensitivity": alternative(fit),
+            "emulator": {**{k: round_or_none(v, 4) for k, v in check_emulator(fit).items()},
                          "at_fit": report["emulator_at_fit"]},
             "draws": [{k: float(f"{v:.6g}") for k, v in cfg.values(p).items()}
                       for p in self.draws],
@@ -291,55 +292,9 @@ class Calibration:
             "plausibility": self.plausibility, "held_sensitivity": self.held_sensitivity,
             "fitted_tables": len(cfg.rows.tables), "fitted_rows": len(cfg.rows.published),
             "design_points": int(fit.points.shape[0]), "stages": list(cfg.stages),
-            "local_points": cfg.local, "identification": _identification(fit),
+            "local_points": cfg.local, "identification": identification(fit),
             "duration_s": cfg.duration, "walk_duration_s": cfg.walk_duration,
             "tolerance": TOLERANCE, "loo_tolerance": LOO_TOLERANCE}
-
-
-def _alternative(fit: TableFit) -> dict[str, Any] | None:
-    """The identification under the other error model (rows independent beside
-    their table's offset): its error model, each constant's maximum and 5-95 %."""
-    if fit.alternative is None:
-        return None
-    post, e = fit.alternative
-    q = post.quantiles((0.05, 0.95))
-    return {"sigma": round(e.sigma, 4), "rho": round(e.rho, 4), "tau": round(e.tau, 4),
-            "constants": {a.name: {"value": _round(float(post.map[j]), 4),
-                                   "low": _round(float(q[j, 0]), 4),
-                                   "high": _round(float(q[j, 1]), 4),
-                                   "identified": bool(post.identified()[j])}
-                          for j, a in enumerate(fit.axes)}}
-
-
-def _identification(fit: TableFit) -> dict[str, Any]:
-    """How the posterior was computed: on the local stage's linear fit (its
-    points, their RMS about it, the box of its refined grid) or on the
-    scattered emulator over the whole prior."""
-    from zmpgait.experiments.identification import from_unit_cube, unit_cube
-    from zmpgait.experiments.local_fit import LinearEmulator
-
-    emu = fit.emulator
-    if not isinstance(emu, LinearEmulator) or fit.box is None:
-        return {"emulator": "scattered", "what": "radial basis functions between every "
-                "walked point; the posterior over the whole prior"}
-    walked = from_unit_cube(fit.axes, np.vstack([emu.low, emu.high]))
-    grid = from_unit_cube(fit.axes, np.vstack(fit.box))
-    u = unit_cube(fit.axes, np.asarray(fit.nominal, float)[None])[0]
-    inside = bool(np.all((u >= emu.low - 1e-9) & (u <= emu.high + 1e-9)))
-    return {"emulator": "local", "points": len(emu.points),
-            "linear_rms": round(emu.rms, 4),
-            "walked_box": {a.name: [float(f"{walked[0, j]:.4g}"), float(f"{walked[1, j]:.4g}")]
-                           for j, a in enumerate(fit.axes)},
-            "grid_box": {a.name: [float(f"{grid[0, j]:.4g}"), float(f"{grid[1, j]:.4g}")]
-                         for j, a in enumerate(fit.axes)},
-            "fit_inside_walked_box": inside,
-            "what": "every row's log figure linear across the points walked in the local "
-                    "box (least squares); the posterior on a refined grid over that box "
-                    "widened by its half-width on each side"}
-
-
-def _round(v: float, nd: int = 1) -> float | None:
-    return None if not math.isfinite(v) else round(v, nd)
 
 
 def grid_header(cfg: CalibrationConfig) -> list[str]:
@@ -491,8 +446,8 @@ def held_sensitivity(cfg: CalibrationConfig, values: dict[str, float],
         for v in HELD_TRIES.get(name, ()):
             figs = walk_rows({**values, name: v}, rows, cfg.duration, cfg.nthread)
             change = np.abs(figs / base - 1.0)
-            largest[f"{v:g}"] = _round(float(np.nanmax(change)), 4)
-            median[f"{v:g}"] = _round(float(np.nanmedian(change)), 4)
+            largest[f"{v:g}"] = round_or_none(float(np.nanmax(change)), 4)
+            median[f"{v:g}"] = round_or_none(float(np.nanmedian(change)), 4)
             say(f"held {name} = {v:g}: largest change {100 * np.nanmax(change):.1f} %, "
                 f"median {100 * np.nanmedian(change):.1f} %")
         out[name] = {"largest_change": largest, "median_change": median}

@@ -36,6 +36,7 @@ correlation estimated by maximum likelihood at the best fit.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -324,7 +325,10 @@ def design(axes: Sequence[Axis], n: int, low: NDArray | None = None,
     d = len(axes)
     lo = np.zeros(d) if low is None else np.asarray(low, float)
     hi = np.ones(d) if high is None else np.asarray(high, float)
-    u = qmc.Sobol(d, scramble=True, seed=seed).random(n)
+    with warnings.catch_warnings():  # n need not be a power of 2: the design's
+        # stages are sized by time, and a Sobol prefix still fills the box evenly
+        warnings.filterwarnings("ignore", "The balance properties", UserWarning)
+        u = qmc.Sobol(d, scramble=True, seed=seed).random(n)
     return from_unit_cube(axes, lo + u * (hi - lo))
 
 

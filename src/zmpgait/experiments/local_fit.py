@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,8 +45,14 @@ from zmpgait.experiments.identification import (
     unit_cube,
 )
 
-if TYPE_CHECKING:
-    from zmpgait.experiments.table_fit import Rows
+
+class Rows(Protocol):
+    """The fitted rows (:class:`zmpgait.experiments.table_fit.Rows`): their
+    published figures and one index array per table."""
+
+    published: NDArray
+
+    def groups(self) -> list[NDArray]: ...
 
 Z90 = 1.6448536269514722
 """The standard normal's 95 % quantile: a central 90 % interval is +- Z90 sd."""

@@ -105,14 +105,14 @@ CONSTANTS: tuple[Constant, ...] = (
              "below Sony's recommended maximum joint speeds (4.87 rad/s J1, 5.28 rad/s "
              "J2 and J3: Tekkotsu ERS7Info.h MaxOutputSpeed) to four times them, 2.4 "
              "times the fastest no-load speed of a comparable robot's geared joints (NAO: "
-             "4.2-8.2 rad/s, Aldebaran's motor table, whose nominal speeds are 0.74-0.79 "
+             "4.2-8.3 rad/s, Aldebaran's motor table, whose nominal speeds are 0.74-0.79 "
              "of the no-load ones); the earlier prior's upper end, 40 rad/s, held a second "
              "mode of the likelihood (docs/calibration.md) that no small geared servo "
              "reaches",
-             _servo("no_load_speed"), 25.0,
-             "just above the fastest joint speed the published paw walks command (the "
-             "Normal walk's J3: 19.5 rad/s), which the robot followed: a motor slower than "
-             "its walks' commands could not have walked them at their timed speeds"),
+             _servo("no_load_speed"), 6.9,
+             "Sony's recommended maximum joint speed (5.28 rad/s, J2 and J3) taken as the "
+             "motor's nominal speed, over the nominal-to-no-load ratio of a comparable "
+             "robot's joint motors (0.74-0.79, NAO: Aldebaran's motor table)"),
     Constant("stall_torque", "N·m", (0.4, 0.7, 1.25, 2.25, 4.0), True,
              "joint torque at full duty and zero speed: not published; the prior runs from "
              "just above the 0.3 N·m of static support to 4 N·m", _servo("stall_torque"), 1.1,
@@ -258,10 +258,14 @@ CALIBRATED: tuple[Band, ...] = (
 """Each constant's value and joint 90 % interval: the six-walk identification
 as docs/calibration.md records it (``calibration.json`` key ``constants``, its
 ends against its priors, :data:`SIX_WALK_PRIORS`): the
-servo constants, which those data did not identify, held at their argued
-values (:attr:`Constant.hold`), the casing friction fitted given them. The
-values are the defaults of :data:`zmpgait.robot.ers7.SERVO` and
-:class:`zmpgait.sim.world.World` (a test holds them equal)."""
+servo constants, which those data did not identify, held at the values argued
+then (gain scale 0.76, no-load speed 25 rad/s, stall torque 1.1 N·m; the
+no-load speed's :attr:`Constant.hold` is now Sony's speed over a motor's
+nominal-to-no-load ratio, 6.9 rad/s), the casing friction fitted given them.
+The values are the defaults of :data:`zmpgait.robot.ers7.SERVO` and
+:class:`zmpgait.sim.world.World` (a test holds them equal). The table
+identification's candidate, not adopted yet, is in docs/calibration.md
+("The ridge's slow end") and :data:`SLOW_END`."""
 
 _DRAW_NAMES = ("gain_scale", "no_load_speed", "stall_torque", "casing_friction")
 DRAWS: tuple[dict[str, float], ...] = tuple(dict(zip(_DRAW_NAMES, row, strict=True)) for row in (
@@ -285,6 +289,20 @@ DRAWS: tuple[dict[str, float], ...] = tuple(dict(zip(_DRAW_NAMES, row, strict=Tr
 """Sixteen joint draws of the posterior (``calibration.json`` key ``draws``),
 every identified constant in each: what the domain randomisation and the
 top-speed band walk, so that the constants vary together as the data allow."""
+
+
+SLOW_END: tuple[Band, ...] = (
+    _band("gain_scale", 0.7619, 0.6666, 0.9106, "1/rad per OPEN-R P unit"),
+    _band("no_load_speed", 7.091, 6.405, 7.851, "rad/s"),
+    _band("stall_torque", 0.7807, 0.7143, 0.8162, "N·m"),
+    _band("casing_friction", 0.2314, 0.2022, 0.2606, ""),
+)
+"""The table identification at the slow end of the likelihood's gain-speed
+ridge (docs/calibration.md): the 25 points of docs/calibration-grid-local3.csv
+as the local stage of :func:`zmpgait.experiments.table_fit.identify_tables`,
+the AR(1) error model of tables; each value and 90 % interval (a test
+identifies them again from the file). Not the model's defaults yet: on these
+servos the 0.4 s ZMP trot cannot follow its planned sway (docs/calibration.md)."""
 
 
 def recorded_draws() -> tuple[dict[str, float], ...]:
