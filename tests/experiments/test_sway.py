@@ -54,3 +54,42 @@ def test_the_command_refuses_a_trial_too_short_to_measure():
     res = CliRunner().invoke(app, ["sway-mode", "--duration", "1"])
     assert res.exit_code == 2
     assert "--duration = 1 s; allowed: 2 to 60 s" in res.output
+
+
+def test_the_command_identifies_on_a_given_gait_and_robot(tmp_path):
+    """--gait and --set: the mode of the slow-end servos (docs/calibration.md)
+    for a ZMP trot with 10 mm lifts at 0.45 s, which follows its sway there;
+    the same grid as identify_sway_mode on that robot; a kinematic gait and a
+    bad constant are refused in one line."""
+    import dataclasses
+    import json
+
+    from zmpgait.gait.io import dump_gait
+    from zmpgait.gait.presets import trot, zmp_trot
+    from zmpgait.sim.calibration import SLOW_END, variant_of
+    from zmpgait.sim.trial import Simulator
+
+    g = zmp_trot()
+    g = dataclasses.replace(g, timing=dataclasses.replace(g.timing, period=0.45),
+                            locus=dataclasses.replace(g.locus, front_lift=10.0,
+                                                      rear_lift=10.0))
+    path = tmp_path / "g.toml"
+    path.write_text(dump_gait(g))
+    sets = [f"{b.name}={b.value!r}" for b in SLOW_END]
+    res = CliRunner().invoke(app, ["sway-mode", "--json", "--duration", "4", "--gait",
+                                   str(path), *[a for s in sets for a in ("--set", s)]])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout.strip().splitlines()[-1])
+    assert d["constants"] == {b.name: b.value for b in SLOW_END}
+    assert d["period_s"] == pytest.approx(0.45)
+    robot, world = variant_of({b.name: b.value for b in SLOW_END})
+    with Simulator(robot=robot, world=world) as sim:
+        want = identify_sway_mode(gait=g, duration=4.0, sim=sim).as_dict()
+    assert d["best"] == want["best"] and d["mode"] == want["mode"]
+    kin = tmp_path / "k.toml"
+    kin.write_text(dump_gait(trot()))
+    res = CliRunner().invoke(app, ["sway-mode", "--gait", str(kin)])
+    assert res.exit_code == 2 and "planner = 'kinematic'" in res.output
+    res = CliRunner().invoke(app, ["sway-mode", "--set", "no_load_speed=-1"])
+    assert res.exit_code == 2 and "NAME=VALUE with a positive number" in res.output
+    assert "Traceback" not in res.output

@@ -145,21 +145,68 @@ def calibrate(
     typer.echo("wrote " + ", ".join(str(f) for f in files))
 
 
+SET_HELP = ("NAME=VALUE: walk with a model constant changed (gain_scale, no_load_speed, "
+            "stall_torque, casing_friction, pad_friction); repeatable")
+
+
+def constant_values(items: list[str] | None) -> dict[str, float]:
+    """The constants of repeated ``--set NAME=VALUE`` options.
+
+    Raises:
+        ParameterError: not NAME=VALUE with a positive number, or an unknown name.
+    """
+    from zmpgait.sim.calibration import constant
+
+    values: dict[str, float] = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or not math.isfinite(value) or value <= 0:
+            raise ParameterError(f"--set {item!r}: give NAME=VALUE with a positive number")
+        constant(name.strip())  # an unknown name: one line naming the known ones
+        values[name.strip()] = value
+    return values
+
+
 @app.command(name="sway-mode")
 def sway_mode(
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     duration: Annotated[float, typer.Option(
         parser=FLOAT, help="walking time per trial [s]")] = 10.0,
+    gait: Annotated[Path | None, typer.Option(
+        help="a ZMP gait TOML file to identify on  [default: the zmp-trot preset]",
+        dir_okay=False)] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)] = None,
 ) -> None:
     """Identify the body's lateral sway mode: the command K with which the ZMP trot's
-    CoM follows its planned sway (a coarse then a fine grid of K, one trial each)."""
+    CoM follows its planned sway (a coarse then a fine grid of K, one trial each).
+    With --set, on a robot with other constants (what the mode would be there)."""
     from zmpgait.experiments.sway import format_sway, identify_sway_mode
+    from zmpgait.sim.calibration import variant_of
+    from zmpgait.sim.trial import Simulator
 
     with user_errors():
         if not (2.0 <= duration <= 60):
             raise ParameterError(f"--duration = {duration:g} s; allowed: 2 to 60 s")
+        values = constant_values(set_)
+        g = None
+        if gait is not None:
+            from zmpgait.gait.io import load_gait
+
+            g = load_gait(gait)
+            if g.planner != "zmp":
+                raise ParameterError(f"--gait {gait}: planner = {g.planner!r}; allowed: a "
+                                     "gait with planner = \"zmp\" (the sway mode is the ZMP "
+                                     "planner's)")
         say = (lambda m: None) if json_out else (lambda m: typer.echo(f"  {m}", err=True))
-        d = identify_sway_mode(duration=duration, progress=say).as_dict()
+        robot, world = variant_of(values)
+        with Simulator(robot=robot, world=world) as sim:
+            d = identify_sway_mode(gait=g, duration=duration, sim=sim, progress=say).as_dict()
+        if values:
+            d["constants"] = values
     typer.echo(strict_json(d) if json_out else format_sway(d))
 
 
@@ -170,10 +217,7 @@ def tables_command(
         parser=FLOAT, help="walking time per trial [s]")] = 6.0,
     walk: Annotated[str | None, typer.Option(
         help="only this walk's tables (normal, normal-grab, pg22, fastforward, pg31)")] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="NAME=VALUE: walk with a model constant changed (gain_scale, "
-                      "no_load_speed, stall_torque, casing_friction, pad_friction); repeatable")
-                    ] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)] = None,
     plot: Annotated[Path | None, typer.Option(
         help="draw every table, robot and model, into this PNG", dir_okay=False)] = None,
 ) -> None:
@@ -181,24 +225,13 @@ def tables_command(
     table by table: the published and the simulated peaks, and each point."""
     from zmpgait.experiments.table_walks import simulate_tables
     from zmpgait.gait.tables import WALKS, tables
-    from zmpgait.sim.calibration import constant
 
     with user_errors():
         if not (2.0 <= duration <= 60):
             raise ParameterError(f"--duration = {duration:g} s; allowed: 2 to 60 s")
         if walk is not None and walk not in WALKS:
             raise ParameterError(f"--walk = {walk!r}; allowed: {', '.join(WALKS)}")
-        values: dict[str, float] = {}
-        for item in set_ or []:
-            name, sep, text = item.partition("=")
-            try:
-                value = float(text)
-            except ValueError:
-                value = math.nan
-            if not sep or not math.isfinite(value) or value <= 0:
-                raise ParameterError(f"--set {item!r}: give NAME=VALUE with a positive number")
-            constant(name.strip())  # an unknown name: one line naming the known ones
-            values[name.strip()] = value
+        values = constant_values(set_)
         chosen = [t for t in tables() if walk in (None, t.walk)]
         if plot is not None and plot.suffix.lower() != ".png":
             raise ParameterError(f"--plot {plot}: give a .png file")
