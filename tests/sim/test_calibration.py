@@ -87,6 +87,12 @@ def test_calibrate_command_reports_walks_constants_and_correlations(tmp_path):
     for name, (lo, hi) in ident["walked_box"].items():
         glo, ghi = ident["grid_box"][name]
         assert glo <= lo < hi <= ghi
+    from zmpgait.experiments.calibrate_format import format_calibration
+
+    text = format_calibration(d)
+    assert f"posterior on the local stage's linear fit ({ident['points']} points" in text
+    assert ("the fit lies inside the walked box" in text) is ident["fit_inside_walked_box"]
+    assert "and a local stage of 6" in text
     # the calibration set's walks: checks at the fit and the draws
     assert len(d["walks"]) >= 5 and {w["role"] for w in d["walks"]} == {"check"}
     for w in d["walks"]:

@@ -67,10 +67,9 @@ def format_calibration(d: dict[str, Any]) -> str:
     ident = d.get("identification") or {}
     if ident.get("emulator") == "local":
         out.append(f"posterior on the local stage's linear fit ({ident['points']} points, "
-                   f"{_pct(ident['linear_rms'])} RMS about it); the fit "
-                   + ("inside" if ident["fit_inside_walked_box"] else
-                      "OUTSIDE (an extrapolation: walk a box around it)")
-                   + " the walked box")
+                   f"{_pct(ident['linear_rms'])} RMS about it); the fit lies "
+                   + ("inside the walked box" if ident["fit_inside_walked_box"] else
+                      "OUTSIDE the walked box (an extrapolation: walk a box around it)"))
     fs = d.get("fastest_stable_mm_s")
     if d.get("plausibility", {}).get("skipped"):
         out.append("plausibility check skipped")
