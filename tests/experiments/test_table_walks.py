@@ -105,6 +105,21 @@ def test_set_walks_the_tables_with_a_constant_changed():
     got = [p["simulated"] for p in d["tables"][0]["points"]]
     assert got == pytest.approx([p.simulated for p in want.points], rel=1e-12)
     assert got != pytest.approx([p.simulated for p in default.points], rel=1e-3)
+    # each row's skid is its trial's own (measure's stroke), as walk --json gives it
+    from zmpgait.experiments.table_walks import builder_of
+    from zmpgait.gait.planners import make_planner
+    from zmpgait.measure.metrics import MetricsConfig, measure
+    from zmpgait.sim.calibration import variant_of
+    from zmpgait.sim.trial import Simulator, TrialConfig
+
+    row = want.points[0]
+    g = builder_of(ff)(row.command)
+    robot, world = variant_of({"no_load_speed": 5.0})
+    with Simulator(robot=robot, world=world, nthread=0) as sim:
+        (tr,) = sim.run([make_planner(g, sim.robot)], TrialConfig(duration=2.0))
+        m = measure(tr, g.timing.period, MetricsConfig(cop_support=False), sim.robot)
+    assert row.skid_mm_s == pytest.approx(m.stroke.skid_mm_s, rel=1e-9)
+    assert d["tables"][0]["points"][0]["skid_mm_s"] == pytest.approx(row.skid_mm_s, rel=1e-12)
 
 
 @pytest.mark.parametrize(("arg", "words"), [

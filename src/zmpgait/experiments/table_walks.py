@@ -100,10 +100,16 @@ NOT_BUILT = {
 
 @dataclass(frozen=True)
 class TablePoint:
+    """One row: its command, the robot's figure, the model's (NaN: fell or not
+    walked), whether the team commented it out, and the model's force-weighted
+    fore-aft slip of the loaded contacts there (``skid_mm_s``,
+    :mod:`zmpgait.measure.stroke`: a row the model walks by skidding)."""
+
     command: float
     published: float
     simulated: float
     commented: bool
+    skid_mm_s: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -126,7 +132,9 @@ class TableResult:
             "role": t.role, "unit": t.unit, "note": self.note,
             "points": [{"command": p.command, "published": p.published,
                         "simulated": None if math.isnan(p.simulated) else p.simulated,
-                        "commented": p.commented} for p in self.points],
+                        "commented": p.commented,
+                        "skid_mm_s": None if math.isnan(p.skid_mm_s) else p.skid_mm_s}
+                       for p in self.points],
             "peak_command_published": t.peak.command, "peak_published": t.peak.speed,
             "fall_published": t.fall,
             "peak_command_simulated": None if peak_sim is None else peak_sim.command,
@@ -165,13 +173,14 @@ def simulate_tables(values: Mapping[str, float] | None = None,
         for job in jobs:
             i, p, g = job
             tr = traces.get(id(job))
-            v = math.nan
+            v = skid = math.nan
             if g is not None and not isinstance(tr, TrialFailure):
                 m = measure(tr, g.timing.period, MetricsConfig(cop_support=False), sim.robot)
                 if not (m.fell or m.diverged):
                     name, sign = QUANTITY[chosen[i].direction]
                     v = sign * float(getattr(m, name))
-            done.setdefault(i, []).append(TablePoint(p.command, p.speed, v, p.commented))
+                    skid = float(m.stroke.skid_mm_s)
+            done.setdefault(i, []).append(TablePoint(p.command, p.speed, v, p.commented, skid))
     return [TableResult(t, tuple(done[i]) if i in done else tuple(
                             TablePoint(p.command, p.speed, math.nan, p.commented)
                             for p in t.points),
