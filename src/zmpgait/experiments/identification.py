@@ -246,6 +246,20 @@ def refined_points(axes: Sequence[Axis], refine: int,
     return np.column_stack([m.ravel() for m in mesh])
 
 
+def walked_log_figures(points: NDArray, figures: NDArray) -> tuple[NDArray, NDArray]:
+    """``(n_points, n_axes)`` walked points and ``(n_points, n_walks)`` their log
+    figures (a fall, NaN or <= 0, counts as :data:`FLOOR_MM_S`).
+
+    Raises:
+        ValueError: figures of another shape than one row per point.
+    """
+    p = np.atleast_2d(np.asarray(points, float))
+    f = np.asarray(figures, float)
+    if f.ndim != 2 or f.shape[0] != p.shape[0]:
+        raise ValueError(f"figures have shape {f.shape}; the design has {p.shape[0]} points")
+    return p, np.log(np.where(np.isfinite(f) & (f > 0), f, FLOOR_MM_S))
+
+
 class ScatteredEmulator:
     """Log figures of the walks between scattered points: SciPy's radial basis
     function interpolant (thin-plate spline with a linear term) in the unit cube
@@ -262,12 +276,7 @@ class ScatteredEmulator:
     def __init__(self, axes: Sequence[Axis], points: NDArray, figures: NDArray,
                  smoothing: float = 0.0) -> None:
         self.axes = tuple(axes)
-        self.points = np.atleast_2d(np.asarray(points, float))
-        f = np.asarray(figures, float)
-        if f.ndim != 2 or f.shape[0] != self.points.shape[0]:
-            raise ValueError(f"figures have shape {f.shape}; the design has "
-                             f"{self.points.shape[0]} points")
-        self.log_walked = np.log(np.where(np.isfinite(f) & (f > 0), f, FLOOR_MM_S))
+        self.points, self.log_walked = walked_log_figures(points, figures)
         self._rbf = RBFInterpolator(self.unit(self.points), self.log_walked,
                                     kernel="thin_plate_spline", degree=1,
                                     smoothing=smoothing)

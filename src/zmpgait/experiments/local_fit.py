@@ -37,12 +37,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zmpgait.experiments.identification import (
-    FLOOR_MM_S,
     Axis,
     TableErrors,
     fit_table_errors,
     from_unit_cube,
     unit_cube,
+    walked_log_figures,
 )
 
 
@@ -118,15 +118,10 @@ class LinearEmulator:
     def __init__(self, axes: Sequence[Axis], points: NDArray, figures: NDArray,
                  centre: NDArray | None = None) -> None:
         self.axes = tuple(axes)
-        self.points = np.atleast_2d(np.asarray(points, float))
-        f = np.asarray(figures, float)
-        if f.ndim != 2 or f.shape[0] != self.points.shape[0]:
-            raise ValueError(f"figures have shape {f.shape}; the design has "
-                             f"{self.points.shape[0]} points")
+        self.points, self.log_walked = walked_log_figures(points, figures)
         if len(self.points) < len(self.axes) + 2:
             raise ValueError(f"{len(self.points)} points; a local fit of {len(self.axes)} "
                              f"constants needs at least {len(self.axes) + 2}")
-        self.log_walked = np.log(np.where(np.isfinite(f) & (f > 0), f, FLOOR_MM_S))
         u = unit_cube(self.axes, self.points)
         self.low, self.high = u.min(axis=0), u.max(axis=0)
         self.centre = (0.5 * (self.low + self.high) if centre is None
