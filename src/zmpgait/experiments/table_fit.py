@@ -230,7 +230,10 @@ def local_points(axes: Sequence[Axis], points: NDArray, stage: NDArray,
                  local_stage: int) -> NDArray[np.bool_]:
     """Which walked points the local emulator is fitted to: the local stage's
     and every earlier point inside its box (the best point it is centred on
-    among them)."""
+    among them). The box is the span of the local stage's points widened by a
+    quarter of :data:`LOCAL_HALF` on each side: a Sobol design of a dozen
+    points spans most, not all, of the box it was drawn in, which the grid
+    file does not record."""
     u = unit_cube(axes, np.asarray(points, float))
     mine = np.asarray(stage) == local_stage
     if not mine.any():
