@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from zmpgait.errors import ZmpgaitError
+from zmpgait.gait import quadwalk
 from zmpgait.gait.locus import leg_phase, stance_swing
 from zmpgait.gait.params import GaitParams
 from zmpgait.robot.ers7 import LEGS, RobotDescription, leg_side
@@ -86,6 +87,50 @@ class KinematicTrot:
         self.neutral = neutral_feet(gait, robot)
         self.clipped_fraction = 0.0
         """Share of leg targets of the last plan clipped into the joint limits."""
+        self.trim = 1.0
+        """Share of the gait's command the walk engine keeps (``kinematics =
+        "runswift-quadwalk"``: the engine's stride trim; ``gait`` is then the
+        trimmed gait); 1: the whole command."""
+        if gait.kinematics == "runswift-quadwalk":
+            self.trim = self._engine_trim()
+            if self.trim < 1.0:
+                loc = gait.locus
+                self.gait = gait.replace(**{
+                    "locus.step_length": loc.step_length * self.trim,
+                    "locus.side_step": loc.side_step * self.trim,
+                    "locus.turn_step": loc.turn_step * self.trim})
+
+    def _turn_arms(self) -> NDArray[np.float64]:
+        """Each leg's lever of the turn [mm], ``(4, 2)``: its neutral point from
+        the centroid of the four, or where the QuadWalk engine turns
+        (:func:`~zmpgait.gait.quadwalk.turn_arms`)."""
+        rel = (self.neutral[:, :2] - self.neutral[:, :2].mean(axis=0)) * 1e3
+        return quadwalk.turn_arms(rel) if self.gait.kinematics == "runswift-quadwalk" else rel
+
+    def _engine_trim(self) -> float:
+        """The QuadWalk engine's stride trim of this gait
+        (:func:`~zmpgait.gait.quadwalk.trim`): the largest share of its command
+        whose every paw target over a cycle the engine's leg model reaches."""
+        full = self.gait
+        t = np.arange(0.0, full.timing.period, self.robot.motion_frame)
+        loc = full.locus
+        turn = np.radians(loc.turn_step) * float(np.mean(np.linalg.norm(self._turn_arms(),
+                                                                       axis=1)))
+        size = 0.25 * math.sqrt(loc.step_length ** 2 + loc.side_step ** 2 + turn ** 2)
+
+        def reachable(share: float) -> bool:
+            self.gait = full.replace(**{"locus.step_length": loc.step_length * share,
+                                        "locus.side_step": loc.side_step * share,
+                                        "locus.turn_step": loc.turn_step * share})
+            # the engine's own locus (a planner's additions, as the ZMP sway, aside)
+            feet = horizontal_to_body(KinematicTrot.feet_horizontal(self, t, np.ones_like(t)),
+                                      self.pose)
+            return bool(quadwalk.body_ik(self.robot, feet, self.points).in_workspace.all())
+
+        try:
+            return quadwalk.trim(reachable, size)
+        finally:
+            self.gait = full
 
     def stance_vectors(self) -> NDArray[np.float64]:
         """Each leg's body displacement per gait cycle relative to its stance
@@ -95,11 +140,13 @@ class KinematicTrot:
 
         with ``turn`` the turn step in radians and ``(x_i, y_i)`` the leg's
         neutral point relative to the turn centre, the centroid of the four
-        neutral points. The stance paw moves along ``-S_i`` relative to the
-        body; the swing brings it back along ``+S_i``.
+        neutral points (the QuadWalk engine's: that point's distance from the
+        centre along the shoulder rectangle's diagonal,
+        :func:`~zmpgait.gait.quadwalk.turn_arms`). The stance paw moves along
+        ``-S_i`` relative to the body; the swing brings it back along ``+S_i``.
         """
         loc = self.gait.locus
-        rel = (self.neutral[:, :2] - self.neutral[:, :2].mean(axis=0)) * 1e3  # [mm]
+        rel = self._turn_arms()  # [mm]
         turn = np.radians(loc.turn_step)
         return np.column_stack([loc.step_length - turn * rel[:, 1],
                                 loc.side_step + turn * rel[:, 0]])
@@ -144,6 +191,19 @@ class KinematicTrot:
         return self._ik(horizontal_to_body(self.neutral[None], self.pose))[0]
 
     def _ik(self, feet_body: NDArray) -> NDArray[np.float64]:
+        if self.gait.kinematics == "runswift-quadwalk":
+            res = quadwalk.body_ik(self.robot, feet_body, self.points)
+            if self.gait.ik_limits == "clip":
+                self.clipped_fraction = float(1.0 - np.mean(res.reachable))
+                return res.saturated
+            if not np.all(res.reachable):
+                idx = tuple(int(i) for i in np.argwhere(~res.reachable)[0])
+                raise InfeasibleGait(
+                    f"gait {self.gait.name!r}: the QuadWalk engine's joint angles for leg "
+                    f"{LEGS[idx[-1]]} at sample {idx[:-1]} are "
+                    + ("outside the joint limits" if res.in_workspace[idx]
+                       else "not found (outside its leg model's reach)"))
+            return res.q
         if self.gait.ik_limits == "clip":
             res = body_ik(self.robot, feet_body, self.points)
             self.clipped_fraction = float(1.0 - np.mean(res.reachable))

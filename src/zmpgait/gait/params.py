@@ -257,6 +257,14 @@ joint is clipped into its limits as the real robot's walk engines do
 (``clip``: rUNSWift's ``clipBadJointLimit``), for published walks run as
 published."""
 
+KINEMATICS = ("exact", "runswift-quadwalk")
+"""How the paw targets become joint commands: by the robot's exact legs
+(``exact``), or as rUNSWift's QuadWalk engine computed its Normal walk's
+(``runswift-quadwalk``, :mod:`zmpgait.gait.quadwalk`: a planar leg model
+without the knee's outward offset, the stride trimmed into that model's
+reach, every paw's turning stroke along the shoulder rectangle's diagonal),
+for the Normal walk run as the robots walked it."""
+
 
 @dataclass(frozen=True)
 class GaitParams:
@@ -272,6 +280,7 @@ class GaitParams:
     name: str = "custom"
     planner: str = "kinematic"
     ik_limits: str = "refuse"
+    kinematics: str = "exact"
 
     GROUPS: ClassVar[tuple[str, ...]] = ("posture", "timing", "locus", "zmp")
 
@@ -282,6 +291,16 @@ class GaitParams:
         if self.ik_limits not in IK_LIMITS:
             raise ParameterError(f"ik_limits = {shown(self.ik_limits)} is unknown; allowed: "
                                  + ", ".join(IK_LIMITS))
+        if self.kinematics not in KINEMATICS:
+            raise ParameterError(f"kinematics = {shown(self.kinematics)} is unknown; allowed: "
+                                 + ", ".join(KINEMATICS))
+        if self.kinematics != "exact":
+            for key in ("fore_contact", "hind_contact"):
+                if getattr(self.posture, key) != "paw":
+                    raise ParameterError(
+                        f"posture.{key} = {shown(getattr(self.posture, key))} with kinematics "
+                        f"= {shown(self.kinematics)}: that engine stands its paws; allowed: "
+                        f"paw, or kinematics = \"exact\"")
 
     @property
     def planned_speed(self) -> float:
@@ -339,7 +358,8 @@ class GaitParams:
     def replace(self, **changes: Any) -> GaitParams:
         """A copy with fields changed, each checked as a gait file's would be.
 
-        A key is a top-level field (``name``, ``planner``, ``ik_limits``), a
+        A key is a top-level field (``name``, ``planner``, ``ik_limits``,
+        ``kinematics``), a
         group's field by its dotted name (``**{"locus.step_length": 80.0}``),
         or a group given as a dict of its fields (``timing={"period": 0.45}``)
         or as a whole (``posture=Posture(...)``).
@@ -367,7 +387,7 @@ class GaitParams:
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (TOML layout)."""
         out: dict[str, Any] = {"name": self.name, "planner": self.planner,
-                               "ik_limits": self.ik_limits}
+                               "ik_limits": self.ik_limits, "kinematics": self.kinematics}
         for g in self.GROUPS:
             group = getattr(self, g)
             out[g] = {}
@@ -378,8 +398,8 @@ class GaitParams:
 
 
 _GROUP_TYPES = {"posture": Posture, "timing": Timing, "locus": Locus, "zmp": ZmpParams}
-_TOP_KEYS = ("name", "planner", "ik_limits")
-_TOP_CHOICES = {"planner": PLANNER_NAMES, "ik_limits": IK_LIMITS}
+_TOP_KEYS = ("name", "planner", "ik_limits", "kinematics")
+_TOP_CHOICES = {"planner": PLANNER_NAMES, "ik_limits": IK_LIMITS, "kinematics": KINEMATICS}
 
 _LEGACY: dict[str, dict[str, dict[str, object]]] = {
     # 0.1 key -> the keys it sets (None: the old value), and fixed companions

@@ -2,7 +2,8 @@
 
 The source is next to every number, and what the source leaves out is said
 as an assumption. They run with ``ik_limits = "clip"``, as the real walk
-engines clip joint commands into the joint limits. :data:`PUBLISHED` holds
+engines clip joint commands into the joint limits; the Normal walk's commands
+are its engine's own (:mod:`zmpgait.gait.quadwalk`). :data:`PUBLISHED` holds
 their published speeds, which ``zmpgait calibrate`` fits the servo to; the
 raw builders (``runswift_normal_raw``, ``runswift_fastforward_raw``) make the
 walks of the calibration set (:mod:`zmpgait.gait.calibration_set`).
@@ -33,7 +34,9 @@ def runswift_normal() -> GaitParams:
     shoulder heights hF 90, hB 110 mm; lifts hdF = hdB = 20 mm; paw homes ffo 59,
     fso 10, bfo -50, bso 5 mm; a rectangular locus, the paw on the ground for
     PG of 2 PG frames (duty 0.5), a trot; the IK stands the paw pad on the
-    ground. Stride: the largest forward command, 19 cm per step
+    ground. The joint commands are the engine's own (``kinematics =
+    "runswift-quadwalk"``, :mod:`zmpgait.gait.quadwalk`: its planar leg model,
+    its stride trim, its turn direction). Stride: the largest forward command, 19 cm per step
     (``FORWARD_MAX = 19.0``), calibrated to fc = inversePositiveQuadratic(19,
     -0.00246348, 0.570087, -1.12313) = 43.5 mm, so the ground stroke is
     2 fc = 86.9 mm per half step and the body advance 4 fc = 173.8 mm per cycle.
@@ -52,6 +55,7 @@ def runswift_normal_raw(fc: float, name: str | None = None) -> GaitParams:
     """
     return GaitParams(
         name=name or f"runswift-normal-f{fc:g}", ik_limits="clip",
+        kinematics="runswift-quadwalk",
         posture=Posture(front_height=90.0, rear_height=110.0, fore_x=59.0, fore_y=10.0,
                         hind_x=-50.0, hind_y=5.0),
         timing=Timing(period=2 * 40 * FRAME, fore_duty_factor=0.5, hind_duty_factor=0.5),
