@@ -214,6 +214,38 @@ def test_the_staged_design_comes_back_from_its_grid():
     assert fit.errors.rho == pytest.approx(0.929, abs=0.01)
 
 
+def test_the_quadwalk_run_comes_back_from_its_grid():
+    """docs/calibration-grid-quadwalk.csv (`zmpgait calibrate` from scratch with
+    the Normal walk's joint commands its engine's own, 2026-12-25) identifies
+    what docs/calibration.md records for it, within one step of the refined
+    grid. Its first stage walked the staged run's points, and only the Normal
+    walk's rows differ: the engine's kinematics is the one change."""
+    from pathlib import Path
+
+    from zmpgait.experiments.calibrate import CalibrationConfig, read_grid
+    from zmpgait.experiments.identification import unit_cube
+    from zmpgait.experiments.table_fit import identify_tables
+    from zmpgait.gait.tables import tables
+
+    cfg = CalibrationConfig()
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    points, stage, figures = read_grid(docs / "calibration-grid-quadwalk.csv", cfg)
+    p0, s0, f0 = read_grid(docs / "calibration-grid-staged.csv", cfg)
+    np.testing.assert_array_equal(points[stage == 1], p0[s0 == 1])
+    walk = {t.name: t.walk for t in tables()}
+    normal = np.array([walk[n.rpartition("@")[0]] == "normal" for n in cfg.rows.names])
+    np.testing.assert_array_equal(figures[stage == 1][:, ~normal], f0[s0 == 1][:, ~normal])
+    assert np.nanmax(np.abs(figures[stage == 1][:, normal] / f0[s0 == 1][:, normal] - 1)) > 0.1
+    fit = identify_tables(cfg.axes, cfg.rows, points, stage, figures,
+                          {c.name: c.hold for c in cfg.constants if not c.held}, cfg.refine,
+                          cfg.local_stage)
+    step = (fit.box[1] - fit.box[0]) / (cfg.refine - 1)
+    u = unit_cube(cfg.axes, np.array([fit.nominal, [0.382, 18.9, 1.05, 0.329]]))
+    np.testing.assert_array_less(np.abs(u[0] - u[1]), step + 0.01)
+    assert fit.joint.identified().all()
+    assert fit.errors.rho == pytest.approx(0.93, abs=0.01)
+
+
 def test_the_creep_run_comes_back_from_its_grid():
     """docs/calibration-grid-creep.csv (`zmpgait calibrate --creep` from scratch,
     2026-12-25) identifies, with the creep term, what docs/calibration.md records
