@@ -111,3 +111,14 @@ def test_kinematics_is_checked_and_kept_in_the_gait_file(tmp_path):
     (tmp_path / "g.toml").write_text(dump_gait(g))
     assert load_gait(tmp_path / "g.toml").kinematics == "runswift-quadwalk"
     assert GaitParams().kinematics == "exact"
+
+
+def test_a_walk_says_how_much_of_its_command_the_engine_kept():
+    from zmpgait.experiments.walk import run_walk
+    from zmpgait.sim.trial import TrialConfig
+
+    res = run_walk(runswift_normal_raw(60.0), trial=TrialConfig(duration=1.0))
+    s = res.summary()
+    assert s["kinematics"] == "runswift-quadwalk"
+    assert s["engine_trim"] == KinematicTrot(runswift_normal_raw(60.0), ers7()).trim < 1.0
+    assert run_walk(GaitParams(), trial=TrialConfig(duration=1.0)).summary()["engine_trim"] == 1.0

@@ -226,6 +226,9 @@ def format_metrics(s: dict, lateral: bool = False, turning: bool = False) -> str
     if s.get("ik_limits") == "clip":
         rows.append(("clipped into joint limits", f"{100 * s['ik_clipped_fraction']:.0f} % of "
                      "leg targets"))
+    if s.get("kinematics", "exact") != "exact":
+        rows.append(("joint commands", f"{s['kinematics']}'s, which keeps "
+                     f"{100 * s['engine_trim']:.1f} % of the command"))
     lines = [f"{k:26s} {v}" for k, v in rows]
     lines.append("fitness terms:")
     terms = s["fitness_terms"]

@@ -39,6 +39,9 @@ class WalkResult:
     metrics: Metrics
     ik_clipped_fraction: float = 0.0
     tracking: PlanTracking | None = None
+    engine_trim: float = 1.0
+    """The share of the gait's command its walk engine kept (``kinematics =
+    "runswift-quadwalk"``: the QuadWalk engine's stride trim); 1: the whole."""
 
     def summary(self) -> dict[str, object]:
         track = {} if self.tracking is None else self.tracking.as_dict()
@@ -50,7 +53,9 @@ class WalkResult:
                 "planned_lateral_speed_mm_s": self.gait.planned_lateral_speed,
                 "planned_turn_rate_deg_s": self.gait.planned_turn_rate,
                 "ik_limits": self.gait.ik_limits,
-                "ik_clipped_fraction": self.ik_clipped_fraction, **self.metrics.as_dict(),
+                "ik_clipped_fraction": self.ik_clipped_fraction,
+                "kinematics": self.gait.kinematics, "engine_trim": self.engine_trim,
+                **self.metrics.as_dict(),
                 **track}
 
 
@@ -119,7 +124,8 @@ def run_walk(gait: GaitParams, planner: str | None = None, trial: TrialConfig | 
     return WalkResult(gait, planner, out, measure(out, gait.timing.period, metrics, sim.robot,
                                                      backward=gait.locus.step_length < 0),
                       ik_clipped_fraction=plan.clipped_fraction,
-                      tracking=tracking(out, gait, sim.robot, metrics))
+                      tracking=tracking(out, gait, sim.robot, metrics),
+                      engine_trim=getattr(plan, "trim", 1.0))
 
 
 def walk_over_draws(gait: GaitParams, planner: str | None = None,
