@@ -41,11 +41,11 @@ def test_the_recorded_identification_comes_back_from_its_grid():
     assert fit.errors.rho == pytest.approx(0.933, rel=0.01)
 
 
-def test_the_staged_design_comes_back_from_its_grid():
-    """docs/calibration-grid-staged.csv (`zmpgait calibrate` from scratch with its
-    local stage, 2026-12-25: 16 + 12 points, then 12 around the best) identifies
-    what docs/calibration.md records for it: the ridge's fast end, inside the
-    local stage's box, each constant within one step of the refined grid."""
+def _staged_fit(figures_file: str, want: list[float], rho: float):
+    """Identify a run of the default design (16 + 12 points, a local stage of
+    12) from its recorded grid: each constant within one step of the refined
+    grid of ``want``, every one identified, the AR(1) correlation ``rho``.
+    Returns the config, points, stages and figures."""
     from pathlib import Path
 
     from zmpgait.experiments.calibrate import CalibrationConfig, read_grid
@@ -53,17 +53,26 @@ def test_the_staged_design_comes_back_from_its_grid():
     from zmpgait.experiments.table_fit import identify_tables
 
     cfg = CalibrationConfig()
-    grid = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid-staged.csv"
+    grid = Path(__file__).resolve().parents[2] / "docs" / figures_file
     points, stage, figures = read_grid(grid, cfg)
     assert stage.tolist() == [1] * 16 + [2] * 12 + [3] * 12
     fit = identify_tables(cfg.axes, cfg.rows, points, stage, figures,
                           {c.name: c.hold for c in cfg.constants if not c.held}, cfg.refine,
                           cfg.local_stage)
     step = (fit.box[1] - fit.box[0]) / (cfg.refine - 1)
-    u = unit_cube(cfg.axes, np.array([fit.nominal, [0.3676, 18.91, 1.172, 0.323]]))
+    u = unit_cube(cfg.axes, np.array([fit.nominal, want]))
     np.testing.assert_array_less(np.abs(u[0] - u[1]), step + 0.01)
     assert fit.joint.identified().all()
-    assert fit.errors.rho == pytest.approx(0.929, abs=0.01)
+    assert fit.errors.rho == pytest.approx(rho, abs=0.01)
+    return cfg, points, stage, figures
+
+
+def test_the_staged_design_comes_back_from_its_grid():
+    """docs/calibration-grid-staged.csv (`zmpgait calibrate` from scratch with its
+    local stage, 2026-12-25: 16 + 12 points, then 12 around the best) identifies
+    what docs/calibration.md records for it: the ridge's fast end, inside the
+    local stage's box, each constant within one step of the refined grid."""
+    _staged_fit("calibration-grid-staged.csv", [0.3676, 18.91, 1.172, 0.323], 0.929)
 
 
 def test_the_quadwalk_run_comes_back_from_its_grid():
@@ -74,28 +83,18 @@ def test_the_quadwalk_run_comes_back_from_its_grid():
     walk's rows differ: the engine's kinematics is the one change."""
     from pathlib import Path
 
-    from zmpgait.experiments.calibrate import CalibrationConfig, read_grid
-    from zmpgait.experiments.identification import unit_cube
-    from zmpgait.experiments.table_fit import identify_tables
+    from zmpgait.experiments.calibrate import read_grid
     from zmpgait.gait.tables import tables
 
-    cfg = CalibrationConfig()
-    docs = Path(__file__).resolve().parents[2] / "docs"
-    points, stage, figures = read_grid(docs / "calibration-grid-quadwalk.csv", cfg)
-    p0, s0, f0 = read_grid(docs / "calibration-grid-staged.csv", cfg)
+    cfg, points, stage, figures = _staged_fit("calibration-grid-quadwalk.csv",
+                                              [0.382, 18.9, 1.05, 0.329], 0.93)
+    grid = Path(__file__).resolve().parents[2] / "docs" / "calibration-grid-staged.csv"
+    p0, s0, f0 = read_grid(grid, cfg)
     np.testing.assert_array_equal(points[stage == 1], p0[s0 == 1])
     walk = {t.name: t.walk for t in tables()}
     normal = np.array([walk[n.rpartition("@")[0]] == "normal" for n in cfg.rows.names])
     np.testing.assert_array_equal(figures[stage == 1][:, ~normal], f0[s0 == 1][:, ~normal])
     assert np.nanmax(np.abs(figures[stage == 1][:, normal] / f0[s0 == 1][:, normal] - 1)) > 0.1
-    fit = identify_tables(cfg.axes, cfg.rows, points, stage, figures,
-                          {c.name: c.hold for c in cfg.constants if not c.held}, cfg.refine,
-                          cfg.local_stage)
-    step = (fit.box[1] - fit.box[0]) / (cfg.refine - 1)
-    u = unit_cube(cfg.axes, np.array([fit.nominal, [0.382, 18.9, 1.05, 0.329]]))
-    np.testing.assert_array_less(np.abs(u[0] - u[1]), step + 0.01)
-    assert fit.joint.identified().all()
-    assert fit.errors.rho == pytest.approx(0.93, abs=0.01)
 
 
 def test_the_creep_run_comes_back_from_its_grid():
