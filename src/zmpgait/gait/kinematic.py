@@ -33,6 +33,14 @@ class InfeasibleGait(ZmpgaitError, ValueError):
     """A gait whose paw targets the legs cannot reach."""
 
 
+def _command_scaled(gait: GaitParams, share: float) -> GaitParams:
+    """``gait`` with its forward, side and turn steps scaled by ``share``."""
+    loc = gait.locus
+    return gait.replace(**{"locus.step_length": loc.step_length * share,
+                           "locus.side_step": loc.side_step * share,
+                           "locus.turn_step": loc.turn_step * share})
+
+
 def body_pose(gait: GaitParams, robot: RobotDescription) -> BodyPose:
     """Body height and pitch implied by the front and rear heights."""
     p = gait.posture
@@ -94,11 +102,7 @@ class KinematicTrot:
         if gait.kinematics == "runswift-quadwalk":
             self.trim = self._engine_trim()
             if self.trim < 1.0:
-                loc = gait.locus
-                self.gait = gait.replace(**{
-                    "locus.step_length": loc.step_length * self.trim,
-                    "locus.side_step": loc.side_step * self.trim,
-                    "locus.turn_step": loc.turn_step * self.trim})
+                self.gait = _command_scaled(gait, self.trim)
 
     def _turn_arms(self) -> NDArray[np.float64]:
         """Each leg's lever of the turn [mm], ``(4, 2)``: its neutral point from
@@ -119,9 +123,7 @@ class KinematicTrot:
         size = 0.25 * math.sqrt(loc.step_length ** 2 + loc.side_step ** 2 + turn ** 2)
 
         def reachable(share: float) -> bool:
-            self.gait = full.replace(**{"locus.step_length": loc.step_length * share,
-                                        "locus.side_step": loc.side_step * share,
-                                        "locus.turn_step": loc.turn_step * share})
+            self.gait = _command_scaled(full, share)
             # the engine's own locus (a planner's additions, as the ZMP sway, aside)
             feet = horizontal_to_body(KinematicTrot.feet_horizontal(self, t, np.ones_like(t)),
                                       self.pose)
